@@ -1,0 +1,172 @@
+//! One particle configuration ready for Eq. (1): particles in their box, a kernel, the kd-tree,
+//! the neighbour lists and the summation density, all built once and shared by every operator,
+//! preconditioner and diagnostic of that configuration.
+
+use crate::error::{Error, Result};
+use crate::geometry::Domain;
+use crate::kernel::Kernel;
+use crate::neighbours::{KdTreeSearch, NeighbourList};
+use crate::operator::{
+    assemble, CachedNeighbours, CachedWeights, Form, LinearOperator, OnTheFly, Strategy,
+};
+use crate::par::{for_each_row, Par};
+use crate::particles::Particles;
+
+/// Particles, box, kernel, neighbour search, neighbour lists and density of one configuration.
+///
+/// ```
+/// use lmc_sph::prelude::*;
+/// let positions: Vec<[f64; 2]> = (0..400)
+///     .map(|k| [(k % 20) as f64 / 20.0, (k / 20) as f64 / 20.0])
+///     .collect();
+/// let particles = Particles::uniform(positions, 1.0 / 400.0, 0.05).unwrap();
+/// let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+/// let config = Configuration::new(particles, Domain::periodic_unit(), kernel, Par::Rayon).unwrap();
+/// // A lattice in a periodic box has uniform density close to 1.
+/// assert!(config.density().iter().all(|&r| (r - 1.0).abs() < 1e-3));
+/// ```
+#[derive(Debug)]
+pub struct Configuration<const D: usize> {
+    particles: Particles<D>,
+    domain: Domain<D>,
+    kernel: Kernel,
+    search: KdTreeSearch<D>,
+    neighbours: NeighbourList,
+    density: Vec<f64>,
+    par: Par,
+}
+
+impl<const D: usize> Configuration<D> {
+    /// Wraps the particles into the box and builds the tree, the lists and the density.
+    ///
+    /// Errors: a kernel of another dimension, a support (kappa * h_max) too large for a periodic
+    /// axis, a particle that cannot be wrapped, a tree that cannot be built.
+    pub fn new(
+        mut particles: Particles<D>,
+        domain: Domain<D>,
+        kernel: Kernel,
+        par: Par,
+    ) -> Result<Self> {
+        if kernel.dim() != D {
+            return Err(Error::invalid(
+                "kernel",
+                format!(
+                    "{} is normalised for {} dimensions, the particles have {D}",
+                    kernel.name(),
+                    kernel.dim()
+                ),
+            ));
+        }
+        domain.check_support(kernel.support_over_h() * particles.h_max())?;
+        domain.wrap_all(particles.positions_mut())?;
+        let search = KdTreeSearch::new(particles.positions(), &domain)?;
+        let neighbours = NeighbourList::build(&search, &particles, &domain, &kernel, par);
+        let mut config = Configuration {
+            particles,
+            domain,
+            kernel,
+            search,
+            neighbours,
+            density: Vec::new(),
+            par,
+        };
+        config.density = config.compute_density();
+        Ok(config)
+    }
+
+    fn compute_density(&self) -> Vec<f64> {
+        let n = self.len();
+        let x = self.particles.positions();
+        let m = self.particles.masses();
+        let h = self.particles.h();
+        let mut rho = vec![0.0; n];
+        for_each_row(self.par, &mut rho, 1, |i, out| {
+            out[0] = self
+                .neighbours
+                .row(i)
+                .iter()
+                .map(|&j| {
+                    let j = j as usize;
+                    let r2 = self.domain.distance_sq(&x[i], &x[j]);
+                    m[j] * self.kernel.pair_weight(r2, h[i], h[j])
+                })
+                .sum();
+        });
+        rho
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.particles.len()
+    }
+
+    /// Always false (an empty particle set is refused).
+    pub fn is_empty(&self) -> bool {
+        self.particles.is_empty()
+    }
+
+    /// The particles (positions wrapped into the box).
+    pub fn particles(&self) -> &Particles<D> {
+        &self.particles
+    }
+
+    /// The box.
+    pub fn domain(&self) -> &Domain<D> {
+        &self.domain
+    }
+
+    /// The kernel.
+    pub fn kernel(&self) -> &Kernel {
+        &self.kernel
+    }
+
+    /// The kd-tree search.
+    pub fn search(&self) -> &KdTreeSearch<D> {
+        &self.search
+    }
+
+    /// The neighbour lists (self included, rows sorted).
+    pub fn neighbours(&self) -> &NeighbourList {
+        &self.neighbours
+    }
+
+    /// The summation density rho_i = sum_j m_j W_ij.
+    pub fn density(&self) -> &[f64] {
+        &self.density
+    }
+
+    /// The parallelism every loop of this configuration uses.
+    pub fn par(&self) -> Par {
+        self.par
+    }
+
+    /// The operator of Eq. (1) (or its symmetric form) evaluated by `strategy`.
+    pub fn operator(&self, strategy: Strategy, form: Form) -> Box<dyn LinearOperator + '_> {
+        match strategy {
+            Strategy::OnTheFly => Box::new(OnTheFly::new(self, form)),
+            Strategy::CachedNeighbours => Box::new(CachedNeighbours::new(self, form)),
+            Strategy::CachedWeights => Box::new(CachedWeights::new(self, form)),
+        }
+    }
+
+    /// The operator assembled as a sprs CSR matrix.
+    pub fn assemble_sparse(&self, form: Form) -> sprs::CsMat<f64> {
+        assemble::sparse(self, form)
+    }
+
+    /// The operator assembled densely (small N only: N^2 entries).
+    pub fn assemble_dense(&self, form: Form) -> faer::Mat<f64> {
+        assemble::dense(self, form)
+    }
+
+    /// Right-hand side of the symmetric form: b_i = m_i rho_i v_i (row-major, `ncols` columns).
+    pub fn symmetric_rhs(&self, v: &[f64], ncols: usize, b: &mut [f64]) {
+        let m = self.particles.masses();
+        for_each_row(self.par, b, ncols, |i, bi| {
+            let s = m[i] * self.density[i];
+            for (c, out) in bi.iter_mut().enumerate() {
+                *out = s * v[i * ncols + c];
+            }
+        });
+    }
+}

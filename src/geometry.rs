@@ -1,0 +1,187 @@
+//! The box: per-axis lengths, each axis periodic or open; wrapping and minimum image.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// A rectangular box `[0, L_0) x ... x [0, L_{D-1})`; each axis periodic or open.
+///
+/// On a periodic axis, positions are wrapped into `[0, L)` and distances are minimum-image
+/// distances; on an open axis, coordinates may be anywhere finite and distances are plain.
+///
+/// ```
+/// use lmc_sph::geometry::Domain;
+/// let unit = Domain::<2>::periodic_unit();
+/// let d = unit.min_image(&[0.05, 0.5], &[0.95, 0.5]);
+/// assert!((d[0] - 0.1).abs() < 1e-15);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Domain<const D: usize> {
+    #[serde(with = "serde_arrays")]
+    lengths: [f64; D],
+    #[serde(with = "serde_arrays")]
+    periodic: [bool; D],
+}
+
+/// Largest |x / L| that is still wrapped: beyond it, floor(x / L) keeps too few digits of x.
+const MAX_WRAP_RATIO: f64 = 1e12;
+
+impl<const D: usize> Domain<D> {
+    /// A box with the given lengths and periodicity per axis.
+    pub fn new(lengths: [f64; D], periodic: [bool; D]) -> Result<Self> {
+        if D == 0 || D > 3 {
+            return Err(Error::InvalidDomain(format!(
+                "dimension {D} (1, 2 or 3 supported)"
+            )));
+        }
+        for (axis, &l) in lengths.iter().enumerate() {
+            if !(l.is_finite() && l > 0.0) {
+                return Err(Error::InvalidDomain(format!(
+                    "length {l} of axis {axis} must be finite and positive"
+                )));
+            }
+        }
+        Ok(Domain { lengths, periodic })
+    }
+
+    /// The periodic unit box.
+    pub fn periodic_unit() -> Self {
+        Domain {
+            lengths: [1.0; D],
+            periodic: [true; D],
+        }
+    }
+
+    /// The box lengths.
+    pub fn lengths(&self) -> &[f64; D] {
+        &self.lengths
+    }
+
+    /// Which axes are periodic.
+    pub fn periodic(&self) -> &[bool; D] {
+        &self.periodic
+    }
+
+    /// The box volume (area in 2D).
+    pub fn volume(&self) -> f64 {
+        self.lengths.iter().product()
+    }
+
+    /// Wraps one coordinate into `[0, L)` on a periodic axis; `None` if it cannot be wrapped.
+    #[inline]
+    pub fn wrap_coordinate(&self, axis: usize, x: f64) -> Option<f64> {
+        if !x.is_finite() {
+            return None;
+        }
+        if !self.periodic[axis] {
+            return Some(x);
+        }
+        let l = self.lengths[axis];
+        if (0.0..l).contains(&x) {
+            return Some(x);
+        }
+        if (x / l).abs() > MAX_WRAP_RATIO {
+            return None;
+        }
+        let mut y = x - l * (x / l).floor();
+        // Round-off can land exactly on L (x = -tiny) or a hair below 0.
+        if y >= l {
+            y -= l;
+        }
+        if y < 0.0 {
+            y = 0.0;
+        }
+        Some(y)
+    }
+
+    /// Wraps every position into the box, naming the first one that cannot be wrapped.
+    pub fn wrap_all(&self, positions: &mut [[f64; D]]) -> Result<()> {
+        for (index, p) in positions.iter_mut().enumerate() {
+            for axis in 0..D {
+                let value = p[axis];
+                p[axis] = match self.wrap_coordinate(axis, value) {
+                    Some(y) => y,
+                    None if !value.is_finite() => {
+                        return Err(Error::NonFinite {
+                            what: "position coordinate",
+                            index,
+                            value,
+                        })
+                    }
+                    None => {
+                        return Err(Error::CannotWrap {
+                            index,
+                            axis,
+                            value,
+                            length: self.lengths[axis],
+                        })
+                    }
+                };
+            }
+        }
+        Ok(())
+    }
+
+    /// Minimum-image displacement `a - b` (both inside the box on periodic axes).
+    #[inline]
+    pub fn min_image(&self, a: &[f64; D], b: &[f64; D]) -> [f64; D] {
+        let mut d = [0.0; D];
+        for k in 0..D {
+            let mut x = a[k] - b[k];
+            if self.periodic[k] {
+                let l = self.lengths[k];
+                if x > 0.5 * l {
+                    x -= l;
+                } else if x < -0.5 * l {
+                    x += l;
+                }
+            }
+            d[k] = x;
+        }
+        d
+    }
+
+    /// Squared minimum-image distance.
+    #[inline]
+    pub fn distance_sq(&self, a: &[f64; D], b: &[f64; D]) -> f64 {
+        self.min_image(a, b).iter().map(|x| x * x).sum()
+    }
+
+    /// Checks that a support radius fits every periodic axis (radius < L / 2), so that each
+    /// pair interacts through one image only.
+    pub fn check_support(&self, support: f64) -> Result<()> {
+        for axis in 0..D {
+            // A little room below L/2 for the neighbour search's rounding slack.
+            if self.periodic[axis] && support * (1.0 + 1e-6) >= 0.5 * self.lengths[axis] {
+                return Err(Error::SupportTooLarge {
+                    support,
+                    axis,
+                    length: self.lengths[axis],
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Serde for fixed-size arrays of any length (serde derives only up to 32 and not for const D).
+pub(crate) mod serde_arrays {
+    use serde::de::Error as _;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer, T: Serialize, const D: usize>(
+        a: &[T; D],
+        s: S,
+    ) -> Result<S::Ok, S::Error> {
+        a.as_slice().serialize(s)
+    }
+
+    pub fn deserialize<'de, De: Deserializer<'de>, T: Deserialize<'de>, const D: usize>(
+        d: De,
+    ) -> Result<[T; D], De::Error> {
+        let v = Vec::<T>::deserialize(d)?;
+        let n = v.len();
+        v.try_into()
+            .map_err(|_| De::Error::custom(format!("expected {D} entries, got {n}")))
+    }
+}

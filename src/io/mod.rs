@@ -1,0 +1,36 @@
+//! Files: Matrix Market export, CSV particle tables, JSON metadata. Floats are written in
+//! Rust's shortest round-trip form, so every value reads back bit-exact.
+
+mod csv;
+mod matrix_market;
+
+pub use csv::{read_csv, write_csv, CsvTable};
+pub use matrix_market::{read_matrix_market, write_matrix_market};
+
+use std::path::Path;
+
+use crate::error::{Error, Result};
+
+/// Formats a float so that parsing it gives the same bits back (shortest round-trip digits).
+pub fn fmt_f64(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || (1e-5..1e16).contains(&a) || !x.is_finite() {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// Creates a directory and its parents, with a clear error.
+pub fn create_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+}
+
+/// Writes a serialisable value as pretty JSON.
+pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| Error::Parse {
+        path: path.into(),
+        reason: e.to_string(),
+    })?;
+    std::fs::write(path, text + "\n").map_err(|e| Error::io(path, e))
+}

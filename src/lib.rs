@@ -1,0 +1,42 @@
+//! # lmc-sph: smoothed particle hydrodynamics with local mass conservation
+//!
+//! Standard SPH moves particle i with the fluid velocity v_i. In a shear flow that breaks the
+//! continuity equation: the summation density drifts by more than itself within one dynamical
+//! time. Imaeda & Inutsuka keep v_i as the fluid velocity and move particles with a particle
+//! velocity xdot solving their Eq. (1),
+//!
+//! ```text
+//!     sum_j m_j xdot_j W_ij / sum_k m_k W_ik = v_i        for every i,   i.e.  A xdot = v.
+//! ```
+//!
+//! This crate applies A matrix-free through kd-tree neighbour queries (periodic boxes included),
+//! assembles it for checks and preconditioners, and solves it with Krylov methods.
+//!
+//! The data flows through the modules in this order:
+//! [`kernel`] -> [`geometry`] -> [`particles`] -> [`neighbours`] -> [`configuration`] ->
+//! [`operator`] -> [`solver`] -> [`problems`] -> [`io`].
+#![warn(missing_docs)]
+
+pub mod configuration;
+pub mod error;
+pub mod geometry;
+pub mod io;
+pub mod kernel;
+pub mod neighbours;
+pub mod operator;
+pub mod par;
+pub mod particles;
+pub mod problems;
+pub mod rng;
+pub mod solver;
+
+/// The types most programs need.
+pub mod prelude {
+    pub use crate::configuration::Configuration;
+    pub use crate::error::{Error, Result};
+    pub use crate::geometry::Domain;
+    pub use crate::kernel::{Kernel, KernelKind};
+    pub use crate::operator::{Form, LinearOperator, Strategy};
+    pub use crate::par::Par;
+    pub use crate::particles::Particles;
+}

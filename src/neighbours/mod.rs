@@ -1,0 +1,28 @@
+//! Neighbour search: candidates from a spatial index, the exact pair predicate applied here.
+//!
+//! A search structure ([`KdTreeSearch`], or the O(N^2) [`BruteForce`] reference) only proposes
+//! candidates within a radius; whether a pair interacts is decided by one predicate on the
+//! minimum-image distance ([`interacts`]), so every search gives exactly the same lists.
+
+mod brute_force;
+mod kdtree;
+mod list;
+
+pub use brute_force::BruteForce;
+pub use kdtree::KdTreeSearch;
+pub use list::NeighbourList;
+
+/// A spatial index that proposes candidate neighbours.
+pub trait NeighbourSearch<const D: usize>: Sync {
+    /// Calls `f(j)` for every particle j whose minimum-image distance to `point` is at most
+    /// `radius` (possibly for a few more: the caller filters).
+    fn for_each_candidate(&self, point: &[f64; D], radius: f64, f: &mut dyn FnMut(u32));
+}
+
+/// The pair predicate: particles at squared distance `r2` with smoothing lengths `hi`, `hj`
+/// interact when r < kappa * max(hi, hj) (strict: W vanishes on the support boundary).
+#[inline]
+pub fn interacts(r2: f64, support_over_h: f64, hi: f64, hj: f64) -> bool {
+    let r = support_over_h * hi.max(hj);
+    r2 < r * r
+}

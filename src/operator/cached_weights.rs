@@ -1,0 +1,118 @@
+use super::{check_shapes, Form, LinearOperator};
+use crate::configuration::Configuration;
+use crate::par::{for_each_row, Par};
+
+/// The operator's coefficients stored once per configuration in CSR form with u32 column
+/// indices: `a_ij = m_j W_ij / rho_i` (average) or `s_ij = m_i m_j W_ij` (symmetric).
+/// An application is one sparse product; it owns its data and outlives the configuration.
+#[derive(Clone, Debug)]
+pub struct CachedWeights {
+    offsets: Vec<usize>,
+    indices: Vec<u32>,
+    values: Vec<f64>,
+    form: Form,
+    par: Par,
+}
+
+impl CachedWeights {
+    /// Evaluates and stores the coefficients of `config`'s operator in `form`.
+    pub fn new<const D: usize>(config: &Configuration<D>, form: Form) -> Self {
+        let list = config.neighbours();
+        let pos = config.particles().positions();
+        let m = config.particles().masses();
+        let h = config.particles().h();
+        let kernel = config.kernel();
+        let domain = config.domain();
+        let rho = config.density();
+        let mut values = vec![0.0; list.nnz()];
+        // Fill row by row through the shared row loop: each row owns a contiguous slice.
+        let offsets = list.offsets();
+        let mut rows: Vec<&mut [f64]> = Vec::with_capacity(list.len());
+        let mut rest = values.as_mut_slice();
+        for w in offsets.windows(2) {
+            let (head, tail) = rest.split_at_mut(w[1] - w[0]);
+            rows.push(head);
+            rest = tail;
+        }
+        let fill = |i: usize, out: &mut [f64]| {
+            let s = form.row_scale(m[i], rho[i]);
+            for (o, &j) in out.iter_mut().zip(list.row(i)) {
+                let j = j as usize;
+                let r2 = domain.distance_sq(&pos[i], &pos[j]);
+                *o = s * m[j] * kernel.pair_weight(r2, h[i], h[j]);
+            }
+        };
+        match config.par() {
+            Par::Seq => rows.iter_mut().enumerate().for_each(|(i, r)| fill(i, r)),
+            Par::Rayon => {
+                use rayon::prelude::*;
+                rows.par_iter_mut()
+                    .enumerate()
+                    .with_min_len(crate::par::ROW_CHUNK)
+                    .for_each(|(i, r)| fill(i, r))
+            }
+        }
+        CachedWeights {
+            offsets: offsets.to_vec(),
+            indices: list.indices().to_vec(),
+            values,
+            form,
+            par: config.par(),
+        }
+    }
+
+    /// Which form the stored coefficients are of.
+    pub fn form(&self) -> Form {
+        self.form
+    }
+
+    /// Row offsets.
+    pub fn offsets(&self) -> &[usize] {
+        &self.offsets
+    }
+
+    /// Column indices.
+    pub fn indices(&self) -> &[u32] {
+        &self.indices
+    }
+
+    /// Stored coefficients.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// Bytes held by the matrix (what one application streams, besides the vectors).
+    pub fn memory_bytes(&self) -> usize {
+        self.offsets.len() * std::mem::size_of::<usize>()
+            + self.indices.len() * std::mem::size_of::<u32>()
+            + self.values.len() * std::mem::size_of::<f64>()
+    }
+}
+
+impl LinearOperator for CachedWeights {
+    fn nrows(&self) -> usize {
+        self.offsets.len() - 1
+    }
+
+    fn apply(&self, x: &[f64], y: &mut [f64], ncols: usize) {
+        check_shapes(self.nrows(), x, y, ncols);
+        for_each_row(self.par, y, ncols, |i, yi| {
+            let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+            let idx = &self.indices[lo..hi];
+            let val = &self.values[lo..hi];
+            if ncols == 1 {
+                yi[0] = idx
+                    .iter()
+                    .zip(val)
+                    .map(|(&j, &w)| w * x[j as usize])
+                    .sum();
+            } else {
+                yi.fill(0.0);
+                for (&j, &w) in idx.iter().zip(val) {
+                    let j = j as usize;
+                    super::axpy_row(yi, w, &x[j * ncols..(j + 1) * ncols]);
+                }
+            }
+        });
+    }
+}
