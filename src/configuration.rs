@@ -159,6 +159,45 @@ impl<const D: usize> Configuration<D> {
         assemble::dense(self, form)
     }
 
+    /// Spatially compact groups of about `target` particles: the particles of each cell of a
+    /// regular grid over the box (grid cells of about `target` particles each), in cell order.
+    /// Used for block-Jacobi blocks.
+    pub fn spatial_blocks(&self, target: usize) -> Vec<Vec<usize>> {
+        let n = self.len();
+        let target = target.max(1);
+        let pos = self.particles.positions();
+        let mut lo = [0.0; D];
+        let mut ext = *self.domain.lengths();
+        for k in 0..D {
+            if !self.domain.periodic()[k] {
+                let (a, b) = pos
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p[k]), b.max(p[k])));
+                lo[k] = a;
+                ext[k] = (b - a).max(f64::MIN_POSITIVE);
+            }
+        }
+        let cells_total = (n as f64 / target as f64).max(1.0);
+        let vol: f64 = ext.iter().product();
+        let side = (vol / cells_total).powf(1.0 / D as f64);
+        let dims: [usize; D] = std::array::from_fn(|k| ((ext[k] / side).round() as usize).max(1));
+        let cell_of = |p: &[f64; D]| {
+            let mut c = 0usize;
+            for k in (0..D).rev() {
+                let f = ((p[k] - lo[k]) / ext[k] * dims[k] as f64) as usize;
+                c = c * dims[k] + f.min(dims[k] - 1);
+            }
+            c
+        };
+        let ncells: usize = dims.iter().product();
+        let mut blocks = vec![Vec::new(); ncells];
+        for (i, p) in pos.iter().enumerate() {
+            blocks[cell_of(p)].push(i);
+        }
+        blocks.retain(|b| !b.is_empty());
+        blocks
+    }
+
     /// Right-hand side of the symmetric form: b_i = m_i rho_i v_i (row-major, `ncols` columns).
     pub fn symmetric_rhs(&self, v: &[f64], ncols: usize, b: &mut [f64]) {
         let m = self.particles.masses();

@@ -14,7 +14,7 @@
 //!
 //! The data flows through the modules in this order:
 //! [`kernel`] -> [`geometry`] -> [`particles`] -> [`neighbours`] -> [`configuration`] ->
-//! [`operator`] -> [`solver`] -> [`problems`] -> [`io`].
+//! [`operator`] -> [`precond`] -> [`solver`] -> [`problems`] -> [`io`].
 #![warn(missing_docs)]
 
 pub mod configuration;
@@ -26,6 +26,7 @@ pub mod neighbours;
 pub mod operator;
 pub mod par;
 pub mod particles;
+pub mod precond;
 pub mod problems;
 pub mod rng;
 pub mod solver;

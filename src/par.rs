@@ -1,8 +1,9 @@
 //! Parallelism, passed in explicitly, and deterministic reductions.
 //!
 //! Every parallel loop in the crate writes each output entry from a fixed sequential order of
-//! inputs, and every reduction sums fixed-size chunks in index order and then the chunk sums in
-//! index order. So a result is bit-identical whatever the number of rayon threads.
+//! inputs, and every reduction (see the solvers' block kernels) sums fixed-size chunks in index
+//! order and then the chunk sums in index order. So a result is bit-identical whatever the
+//! number of rayon threads.
 
 use rayon::prelude::*;
 
@@ -18,9 +19,6 @@ pub enum Par {
 
 /// Rows handed to one rayon task: large enough to amortise scheduling.
 pub(crate) const ROW_CHUNK: usize = 512;
-
-/// Fixed chunk length of deterministic reductions.
-const REDUCE_CHUNK: usize = 4096;
 
 /// Runs `f(i, out_row)` for every row `i` of `out` (rows of `width` entries).
 pub(crate) fn for_each_row<F>(par: Par, out: &mut [f64], width: usize, f: F)
@@ -44,23 +42,4 @@ where
                 }
             }),
     }
-}
-
-/// Deterministic sum of `f(i)` for i in 0..n.
-pub(crate) fn sum_by<F>(par: Par, n: usize, f: F) -> f64
-where
-    F: Fn(usize) -> f64 + Sync + Send,
-{
-    let chunk = |c: usize| {
-        let lo = c * REDUCE_CHUNK;
-        let hi = (lo + REDUCE_CHUNK).min(n);
-        (lo..hi).map(&f).sum::<f64>()
-    };
-    let chunks = n.div_ceil(REDUCE_CHUNK);
-    let partial: Vec<f64> = match par {
-        Par::Seq => (0..chunks).map(chunk).collect(),
-        Par::Rayon if chunks > 1 => (0..chunks).into_par_iter().map(chunk).collect(),
-        Par::Rayon => (0..chunks).map(chunk).collect(),
-    };
-    partial.into_iter().sum()
 }

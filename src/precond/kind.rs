@@ -1,0 +1,147 @@
+use std::fmt;
+use std::str::FromStr;
+
+use sprs::CsMat;
+
+use super::{
+    diagonal, BlockJacobi, Chebyshev, Exact, Ic0, Identity, Ilu0, Jacobi, Preconditioner, Ssor,
+};
+use crate::error::{Error, Result};
+use crate::operator::SparseOperator;
+use crate::par::Par;
+
+/// The built-in preconditioners, by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum PrecondKind {
+    /// No preconditioning.
+    None,
+    /// Diagonal scaling.
+    Jacobi,
+    /// Symmetric SOR.
+    Ssor,
+    /// Incomplete Cholesky, zero fill (symmetric methods).
+    Ic0,
+    /// Incomplete LU, zero fill (nonsymmetric methods).
+    Ilu0,
+    /// Chebyshev polynomial.
+    Chebyshev,
+    /// Dense inverses of spatially compact diagonal blocks.
+    BlockJacobi,
+    /// Sparse direct factorisation.
+    Exact,
+}
+
+impl PrecondKind {
+    /// Every kind.
+    pub const ALL: [PrecondKind; 8] = [
+        PrecondKind::None,
+        PrecondKind::Jacobi,
+        PrecondKind::Ssor,
+        PrecondKind::Ic0,
+        PrecondKind::Ilu0,
+        PrecondKind::Chebyshev,
+        PrecondKind::BlockJacobi,
+        PrecondKind::Exact,
+    ];
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            PrecondKind::None => "none",
+            PrecondKind::Jacobi => "jacobi",
+            PrecondKind::Ssor => "ssor",
+            PrecondKind::Ic0 => "ic0",
+            PrecondKind::Ilu0 => "ilu0",
+            PrecondKind::Chebyshev => "chebyshev",
+            PrecondKind::BlockJacobi => "block-jacobi",
+            PrecondKind::Exact => "exact",
+        }
+    }
+
+    /// True when the preconditioner is symmetric positive definite for an SPD matrix (what CG
+    /// and MINRES need).
+    pub fn is_symmetric(self) -> bool {
+        !matches!(self, PrecondKind::Ilu0)
+    }
+
+    /// True when it suits a nonsymmetric matrix (GMRES, BiCGSTAB on A).
+    pub fn suits_nonsymmetric(self) -> bool {
+        !matches!(self, PrecondKind::Ic0)
+    }
+}
+
+impl fmt::Display for PrecondKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(self.name())
+    }
+}
+
+impl FromStr for PrecondKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        PrecondKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| Error::UnknownName {
+                what: "preconditioner",
+                name: s.to_string(),
+                expected: PrecondKind::ALL.map(|k| k.name()).join(", "),
+            })
+    }
+}
+
+/// Tunables of the built-in preconditioners.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PrecondSettings {
+    /// SSOR relaxation in (0, 2).
+    pub ssor_omega: f64,
+    /// Degree of the Chebyshev polynomial (operator applications per preconditioner call).
+    pub chebyshev_degree: usize,
+    /// Target particles per block of block Jacobi.
+    pub block_size: usize,
+}
+
+impl Default for PrecondSettings {
+    fn default() -> Self {
+        PrecondSettings {
+            ssor_omega: 1.0,
+            chebyshev_degree: 4,
+            block_size: 64,
+        }
+    }
+}
+
+/// Builds a preconditioner of `kind` from the matrix `pmat` (PETSc's Pmat: an assembled
+/// approximation of the operator, here the operator itself assembled). `blocks` gives
+/// block Jacobi its spatial blocks; without it, consecutive indices are grouped.
+pub fn build(
+    kind: PrecondKind,
+    pmat: &CsMat<f64>,
+    symmetric: bool,
+    blocks: Option<Vec<Vec<usize>>>,
+    settings: &PrecondSettings,
+    par: Par,
+) -> Result<Box<dyn Preconditioner + Send>> {
+    Ok(match kind {
+        PrecondKind::None => Box::new(Identity),
+        PrecondKind::Jacobi => Box::new(Jacobi::new(pmat)?),
+        PrecondKind::Ssor => Box::new(Ssor::new(pmat, settings.ssor_omega)?),
+        PrecondKind::Ic0 => Box::new(Ic0::new(pmat)?),
+        PrecondKind::Ilu0 => Box::new(Ilu0::new(pmat)?),
+        PrecondKind::Chebyshev => {
+            let op = SparseOperator::new(pmat.to_csr(), par)
+                .ok_or_else(|| Error::invalid("matrix", "must be square"))?;
+            Box::new(Chebyshev::new(
+                Box::new(op),
+                diagonal(pmat),
+                settings.chebyshev_degree,
+            )?)
+        }
+        PrecondKind::BlockJacobi => {
+            let blocks = blocks
+                .unwrap_or_else(|| BlockJacobi::index_blocks(pmat.rows(), settings.block_size));
+            Box::new(BlockJacobi::new(pmat, blocks, par)?)
+        }
+        PrecondKind::Exact => Box::new(Exact::new(pmat, symmetric)?),
+    })
+}

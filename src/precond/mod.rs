@@ -1,0 +1,76 @@
+//! Preconditioners: z = M^-1 r, built from a matrix that is separate from the operator
+//! (PETSc's Amat / Pmat split), so a matrix-free operator can be preconditioned from an
+//! assembled approximation.
+
+mod block_jacobi;
+mod chebyshev;
+mod exact;
+mod ic0;
+mod ilu0;
+mod jacobi;
+mod kind;
+mod policy;
+mod ssor;
+
+pub use block_jacobi::BlockJacobi;
+pub use chebyshev::Chebyshev;
+pub use exact::Exact;
+pub use ic0::Ic0;
+pub use ilu0::Ilu0;
+pub use jacobi::Jacobi;
+pub use kind::{build, PrecondKind, PrecondSettings};
+pub use policy::RebuildPolicy;
+pub use ssor::Ssor;
+
+/// An approximate inverse of the operator: `z = M^-1 r` on row-major blocks of `ncols`
+/// columns. `apply` takes `&self`; preconditioners that need scratch keep it behind a lock,
+/// allocated at construction, so applying one allocates nothing.
+pub trait Preconditioner: Sync {
+    /// `z = M^-1 r`.
+    fn apply(&self, r: &[f64], z: &mut [f64], ncols: usize);
+
+    /// A short name for tables.
+    fn name(&self) -> &str;
+}
+
+impl<T: Preconditioner + ?Sized> Preconditioner for Box<T> {
+    fn apply(&self, r: &[f64], z: &mut [f64], ncols: usize) {
+        (**self).apply(r, z, ncols)
+    }
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+}
+
+impl<T: Preconditioner + ?Sized> Preconditioner for &T {
+    fn apply(&self, r: &[f64], z: &mut [f64], ncols: usize) {
+        (**self).apply(r, z, ncols)
+    }
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+}
+
+/// No preconditioning: z = r.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Identity;
+
+impl Preconditioner for Identity {
+    fn apply(&self, r: &[f64], z: &mut [f64], _ncols: usize) {
+        z.copy_from_slice(r);
+    }
+    fn name(&self) -> &str {
+        "none"
+    }
+}
+
+/// Reads the diagonal of a CSR matrix (zero where absent).
+pub(crate) fn diagonal(a: &sprs::CsMat<f64>) -> Vec<f64> {
+    let mut d = vec![0.0; a.rows()];
+    for (i, row) in a.outer_iterator().enumerate() {
+        if let Some(&v) = row.get(i) {
+            d[i] = v;
+        }
+    }
+    d
+}

@@ -1,0 +1,221 @@
+//! Bookkeeping shared by every method: input checks, per-column tolerances, counts, history,
+//! the monitor, the final fresh residual and the Ok / Err decision.
+
+use std::time::Instant;
+
+use super::blas::{all_finite, sub_from, Reducer};
+use super::monitor::{Control, Monitor, Progress};
+use super::{LinearSystem, SolveStats, SolverOptions, StopReason};
+use crate::error::{check_len, Error, Result};
+use crate::par::Par;
+use crate::precond::Preconditioner;
+
+pub(crate) struct Tracker<'s, 'm> {
+    pub sys: &'s LinearSystem<'s>,
+    pub opts: SolverOptions,
+    pub par: Par,
+    pub ncols: usize,
+    /// ||W b_c||.
+    pub bnorm: Vec<f64>,
+    /// max(rtol ||W b_c||, atol).
+    pub target: Vec<f64>,
+    /// Latest monitored relative residual per column.
+    pub rel: Vec<f64>,
+    /// Columns still iterating.
+    pub active: Vec<bool>,
+    /// Scratch for per-column norms.
+    pub tmp: Vec<f64>,
+    pub stats: SolveStats,
+    start: Instant,
+    monitor: Option<Monitor<'m>>,
+}
+
+impl<'s, 'm> Tracker<'s, 'm> {
+    /// Checks the input, zeroes the columns with b = 0 and fixes the targets.
+    pub fn new(
+        solver: &str,
+        pc: &dyn Preconditioner,
+        sys: &'s LinearSystem<'s>,
+        x: &mut [f64],
+        opts: &SolverOptions,
+        reducer: &mut Reducer,
+        par: Par,
+        monitor: Option<Monitor<'m>>,
+    ) -> Result<Self> {
+        opts.validate()?;
+        let n = sys.op.nrows();
+        let k = sys.ncols;
+        if k == 0 {
+            return Err(Error::invalid("ncols", "at least one column"));
+        }
+        if n == 0 {
+            return Err(Error::Empty);
+        }
+        check_len("right-hand side", n * k, sys.b.len())?;
+        check_len("initial guess", n * k, x.len())?;
+        crate::error::check_finite("right-hand side", sys.b)?;
+        crate::error::check_finite("initial guess", x)?;
+        if let Some(w) = sys.weights {
+            check_len("residual weights", n, w.len())?;
+            crate::error::check_positive("residual weight", w)?;
+        }
+        let mut bnorm = vec![0.0; k];
+        reducer.norm(sys.b, sys.weights, &mut bnorm);
+        let target: Vec<f64> = bnorm
+            .iter()
+            .map(|&b| (opts.rtol * b).max(opts.atol))
+            .collect();
+        let mut active = vec![true; k];
+        for c in 0..k {
+            if bnorm[c] == 0.0 {
+                // A nonsingular operator maps only 0 to 0: the answer is exact.
+                for i in 0..n {
+                    x[i * k + c] = 0.0;
+                }
+                active[c] = false;
+            }
+        }
+        let mut history = Vec::new();
+        if opts.record_history {
+            history.reserve_exact(opts.max_iter + 1);
+        }
+        Ok(Tracker {
+            sys,
+            opts: *opts,
+            par,
+            ncols: k,
+            bnorm,
+            target,
+            rel: vec![0.0; k],
+            active,
+            tmp: vec![0.0; k],
+            stats: SolveStats {
+                solver: solver.to_string(),
+                precond: pc.name().to_string(),
+                residual_history: history,
+                ..Default::default()
+            },
+            start: Instant::now(),
+            monitor,
+        })
+    }
+
+    /// y = Op x, counted.
+    #[inline]
+    pub fn apply(&mut self, x: &[f64], y: &mut [f64]) {
+        self.stats.operator_applications += 1;
+        self.sys.op.apply(x, y, self.ncols);
+    }
+
+    /// z = M^-1 r, counted.
+    #[inline]
+    pub fn precond(&mut self, pc: &dyn Preconditioner, r: &[f64], z: &mut [f64]) {
+        self.stats.precond_applications += 1;
+        pc.apply(r, z, self.ncols);
+    }
+
+    /// r = b - Op x, counted.
+    pub fn residual(&mut self, x: &[f64], r: &mut [f64]) {
+        self.apply(x, r);
+        sub_from(self.par, self.sys.b, r, self.ncols);
+    }
+
+    /// Sets the monitored residual from per-column absolute norms (weighted) and retires the
+    /// columns that meet their target. Returns true when every column is done.
+    pub fn update(&mut self, norms: &[f64]) -> bool {
+        for c in 0..self.ncols {
+            if self.bnorm[c] == 0.0 {
+                self.rel[c] = 0.0;
+                continue;
+            }
+            self.rel[c] = norms[c] / self.bnorm[c];
+            if self.active[c] && norms[c] <= self.target[c] {
+                self.active[c] = false;
+            }
+        }
+        self.all_done()
+    }
+
+    /// True when no column is active.
+    pub fn all_done(&self) -> bool {
+        self.active.iter().all(|a| !a)
+    }
+
+    /// The largest monitored relative residual.
+    pub fn max_rel(&self) -> f64 {
+        self.rel.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// Records the current residual (history and monitor); Some(reason) if the monitor stops
+    /// the solve or a residual is not finite.
+    pub fn record(&mut self) -> Option<StopReason> {
+        let r = self.max_rel();
+        if self.opts.record_history && self.stats.residual_history.len() < self.opts.max_iter + 1 {
+            self.stats.residual_history.push(r);
+        }
+        if !r.is_finite() {
+            return Some(StopReason::NonFinite);
+        }
+        if let Some(m) = self.monitor.as_mut() {
+            let p = Progress {
+                iteration: self.stats.iterations,
+                residual: r,
+                column_residuals: &self.rel,
+            };
+            if m(&p) == Control::Stop {
+                return Some(StopReason::StoppedByCallback);
+            }
+        }
+        None
+    }
+
+    /// One more iteration; false once the cap is reached.
+    pub fn next_iteration(&mut self) -> bool {
+        if self.stats.iterations >= self.opts.max_iter {
+            return false;
+        }
+        self.stats.iterations += 1;
+        true
+    }
+
+    /// Fresh residual r = b - Op x in the weighted norm: true when every column meets its
+    /// target. Re-activates the columns that do not (false convergence of a recurrence).
+    pub fn check_true(&mut self, x: &[f64], r: &mut [f64], reducer: &mut Reducer) -> bool {
+        self.residual(x, r);
+        reducer.norm(r, self.sys.weights, &mut self.tmp);
+        let mut ok = true;
+        for c in 0..self.ncols {
+            self.rel[c] = if self.bnorm[c] == 0.0 {
+                0.0
+            } else {
+                self.tmp[c] / self.bnorm[c]
+            };
+            if self.bnorm[c] != 0.0 && self.tmp[c] > self.target[c] {
+                self.active[c] = true;
+                ok = false;
+            }
+        }
+        self.stats.true_residual = self.max_rel();
+        ok
+    }
+
+    /// Ends the solve: Ok for convergence, Err with the statistics otherwise.
+    pub fn finish(mut self, reason: StopReason, x: &[f64]) -> Result<SolveStats> {
+        self.stats.solve_seconds = self.start.elapsed().as_secs_f64();
+        self.stats.reason = Some(reason);
+        let reason = if reason.is_converged() && !all_finite(x) {
+            StopReason::NonFinite
+        } else {
+            reason
+        };
+        self.stats.reason = Some(reason);
+        if reason.is_converged() {
+            Ok(self.stats)
+        } else {
+            Err(Error::Solver {
+                reason,
+                stats: Box::new(self.stats),
+            })
+        }
+    }
+}

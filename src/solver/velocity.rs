@@ -1,0 +1,358 @@
+//! The solve of Eq. (1) for a configuration: A xdot = v, by any method, with a kept
+//! preconditioner, warm start, and a final check by a fresh matrix-free application of A.
+
+use std::time::Instant;
+
+use super::{krylov, LinearSystem, Method, SolveStats, SolverOptions, StopReason, Workspace};
+use crate::configuration::Configuration;
+use crate::error::{check_finite, check_len, Error, Result};
+use crate::operator::{Form, Strategy};
+use crate::par::{for_each_row, Par};
+use crate::precond::{self, Exact, PrecondKind, PrecondSettings, Preconditioner, RebuildPolicy};
+
+/// What the Eq. (1) solve uses.
+///
+/// A solve that returns `Ok` meets `options.rtol` in both the 2-norm and the max norm of the
+/// relative residual ||v - A xdot|| / ||v||, measured by a fresh application of A: the
+/// recurrence monitors the 2-norm, and when the max norm is still above the tolerance the
+/// solve continues from where it stopped with a tighter inner tolerance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VelocitySolverConfig {
+    /// The method.
+    pub method: Method,
+    /// The preconditioner.
+    pub precond: PrecondKind,
+    /// How the operator is evaluated.
+    pub strategy: Strategy,
+    /// Tolerances and caps.
+    pub options: SolverOptions,
+    /// Preconditioner tunables.
+    pub settings: PrecondSettings,
+    /// When a kept preconditioner is rebuilt.
+    pub policy: RebuildPolicy,
+}
+
+impl Default for VelocitySolverConfig {
+    fn default() -> Self {
+        VelocitySolverConfig {
+            method: Method::Cg,
+            precond: PrecondKind::BlockJacobi,
+            strategy: Strategy::CachedWeights,
+            options: SolverOptions::default(),
+            settings: PrecondSettings::default(),
+            policy: RebuildPolicy::Always,
+        }
+    }
+}
+
+/// Solves Eq. (1) configuration after configuration, keeping its workspace and (by policy)
+/// its preconditioner between solves.
+///
+/// ```
+/// use lmc_sph::prelude::*;
+/// use lmc_sph::problems::{arrange, unit_box_particles, Arrangement, shear_velocity};
+/// use lmc_sph::solver::{VelocitySolver, VelocitySolverConfig};
+/// let pos = arrange::<2>(Arrangement::Perturbed, 400, 1).unwrap();
+/// let particles = unit_box_particles(pos, 1.0).unwrap();
+/// let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+/// let config = Configuration::new(particles, Domain::periodic_unit(), kernel, Par::Rayon).unwrap();
+/// let v: Vec<f64> = config.particles().positions().iter().flat_map(|x| shear_velocity(x)).collect();
+/// let mut xdot = v.clone(); // warm start from the fluid velocity
+/// let mut solver = VelocitySolver::new(VelocitySolverConfig::default(), Par::Rayon).unwrap();
+/// let stats = solver.solve(&config, &v, &mut xdot, 2).unwrap();
+/// assert!(stats.true_residual <= 1e-10);
+/// ```
+pub struct VelocitySolver {
+    cfg: VelocitySolverConfig,
+    ws: Workspace,
+    rhs: Vec<f64>,
+    weights: Vec<f64>,
+    check: Vec<f64>,
+    pc: Option<Box<dyn Preconditioner + Send>>,
+    built_for: usize,
+    solves_since_build: usize,
+    first_iters: usize,
+    last_iters: usize,
+    par: Par,
+}
+
+impl std::fmt::Debug for VelocitySolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VelocitySolver")
+            .field("cfg", &self.cfg)
+            .finish()
+    }
+}
+
+impl VelocitySolver {
+    /// A solver; refuses a preconditioner unsound for the method and invalid options.
+    pub fn new(cfg: VelocitySolverConfig, par: Par) -> Result<Self> {
+        cfg.options.validate()?;
+        if !cfg.method.accepts(cfg.precond) {
+            return Err(Error::invalid(
+                "preconditioner",
+                format!("{} does not suit {}", cfg.precond, cfg.method),
+            ));
+        }
+        Ok(VelocitySolver {
+            cfg,
+            ws: Workspace::new(par),
+            rhs: Vec::new(),
+            weights: Vec::new(),
+            check: Vec::new(),
+            pc: None,
+            built_for: 0,
+            solves_since_build: 0,
+            first_iters: 0,
+            last_iters: 0,
+            par,
+        })
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &VelocitySolverConfig {
+        &self.cfg
+    }
+
+    /// Drops the kept preconditioner: the next solve rebuilds it.
+    pub fn invalidate_preconditioner(&mut self) {
+        self.pc = None;
+    }
+
+    /// Solves A xdot = v for `config` (`ncols` columns, row-major), starting from the
+    /// values in `xdot`. On failure the error carries the statistics so far.
+    pub fn solve<const D: usize>(
+        &mut self,
+        config: &Configuration<D>,
+        v: &[f64],
+        xdot: &mut [f64],
+        ncols: usize,
+    ) -> Result<SolveStats> {
+        let n = config.len();
+        check_len("fluid velocity", n * ncols, v.len())?;
+        check_len("particle velocity", n * ncols, xdot.len())?;
+        check_finite("fluid velocity", v)?;
+        check_finite("initial particle velocity", xdot)?;
+        let form = self.cfg.method.form();
+        let setup_start = Instant::now();
+        let mut setup = 0.0;
+        if self.cfg.method == Method::Direct {
+            let exact = Exact::new(&config.assemble_sparse(form), form == Form::Symmetric)?;
+            setup = setup_start.elapsed().as_secs_f64();
+            self.prepare_rhs(config, v, ncols, form);
+            let t = Instant::now();
+            exact.apply(&self.rhs, xdot, ncols);
+            let mut stats = SolveStats {
+                solver: "direct".into(),
+                precond: if exact.is_cholesky() {
+                    "cholesky"
+                } else {
+                    "lu"
+                }
+                .into(),
+                precond_applications: 1,
+                setup_seconds: setup,
+                solve_seconds: t.elapsed().as_secs_f64(),
+                reason: Some(StopReason::Converged),
+                ..Default::default()
+            };
+            measure(
+                config,
+                self.cfg.strategy,
+                self.par,
+                &mut self.check,
+                v,
+                xdot,
+                ncols,
+                &mut stats,
+            );
+            // A factorisation has no tolerance to miss; it fails only by producing non-finite
+            // values (a singular matrix).
+            return if stats.true_residual.is_finite() && xdot.iter().all(|x| x.is_finite()) {
+                Ok(stats)
+            } else {
+                Err(Error::Solver {
+                    reason: StopReason::NonFinite,
+                    stats: Box::new(stats),
+                })
+            };
+        }
+        let rebuild = self.pc.is_none()
+            || self.built_for != n
+            || self.cfg.policy.should_rebuild(
+                self.solves_since_build,
+                self.first_iters,
+                self.last_iters,
+            );
+        if rebuild {
+            self.pc = Some(self.build_preconditioner(config, form)?);
+            self.built_for = n;
+            self.solves_since_build = 0;
+            setup = setup_start.elapsed().as_secs_f64();
+        }
+        self.prepare_rhs(config, v, ncols, form);
+        let op = config.operator(self.cfg.strategy, form);
+        let pc = self.pc.as_deref().expect("built above");
+        let sys = LinearSystem {
+            op: &*op,
+            b: &self.rhs,
+            ncols,
+            weights: (form == Form::Symmetric).then_some(&self.weights[..]),
+        };
+        // The recurrence stops on the residual of its own form; the final check applies the
+        // matrix-free A afresh. If round-off puts that a hair above the tolerance, tighten and
+        // continue from where the solve stopped (a few iterations at most).
+        let mut opts = self.cfg.options;
+        let mut total: Option<SolveStats> = None;
+        let mut result;
+        let mut attempts = 0;
+        loop {
+            result = krylov(self.cfg.method, &sys, pc, xdot, &opts, &mut self.ws, None);
+            attempts += 1;
+            let ok = result.is_ok();
+            let stats = match &mut result {
+                Ok(s) => s,
+                Err(Error::Solver { stats, .. }) => stats.as_mut(),
+                Err(_) => return result,
+            };
+            if let Some(prev) = total.take() {
+                merge(stats, prev);
+            }
+            stats.setup_seconds = setup;
+            measure(
+                config,
+                self.cfg.strategy,
+                self.par,
+                &mut self.check,
+                v,
+                xdot,
+                ncols,
+                stats,
+            );
+            let tol = self.cfg.options.rtol;
+            let worst = stats.true_residual.max(stats.true_residual_inf);
+            let retry =
+                ok && worst > tol && attempts < 4 && stats.iterations < self.cfg.options.max_iter;
+            if !retry {
+                break;
+            }
+            // Aim below the tolerance by the factor the worse norm missed it by, and a margin.
+            opts.rtol = (opts.rtol * 0.5 * tol / worst).max(f64::EPSILON);
+            opts.max_iter = self.cfg.options.max_iter - stats.iterations;
+            total = result.ok();
+        }
+        let iters = match &result {
+            Ok(s) => s.iterations,
+            Err(Error::Solver { stats, .. }) => stats.iterations,
+            Err(_) => 0,
+        };
+        if self.solves_since_build == 0 {
+            self.first_iters = iters;
+        }
+        self.last_iters = iters;
+        self.solves_since_build += 1;
+        result
+    }
+
+    fn build_preconditioner<const D: usize>(
+        &self,
+        config: &Configuration<D>,
+        form: Form,
+    ) -> Result<Box<dyn Preconditioner + Send>> {
+        if self.cfg.precond == PrecondKind::None {
+            return Ok(Box::new(precond::Identity));
+        }
+        let pmat = config.assemble_sparse(form);
+        let blocks = (self.cfg.precond == PrecondKind::BlockJacobi)
+            .then(|| config.spatial_blocks(self.cfg.settings.block_size));
+        precond::build(
+            self.cfg.precond,
+            &pmat,
+            form == Form::Symmetric,
+            blocks,
+            &self.cfg.settings,
+            self.par,
+        )
+    }
+
+    fn prepare_rhs<const D: usize>(
+        &mut self,
+        config: &Configuration<D>,
+        v: &[f64],
+        k: usize,
+        form: Form,
+    ) {
+        let n = config.len();
+        self.rhs.resize(n * k, 0.0);
+        match form {
+            Form::Symmetric => {
+                config.symmetric_rhs(v, k, &mut self.rhs);
+                let m = config.particles().masses();
+                let rho = config.density();
+                self.weights.resize(n, 0.0);
+                for i in 0..n {
+                    self.weights[i] = 1.0 / (m[i] * rho[i]);
+                }
+            }
+            Form::Average => self.rhs.copy_from_slice(v),
+        }
+    }
+}
+
+/// Fresh residual of Eq. (1) through the matrix-free A: 2-norm and max-norm, relative.
+#[allow(clippy::too_many_arguments)]
+fn measure<const D: usize>(
+    config: &Configuration<D>,
+    strategy: Strategy,
+    par: Par,
+    check: &mut Vec<f64>,
+    v: &[f64],
+    xdot: &[f64],
+    k: usize,
+    stats: &mut SolveStats,
+) {
+    let n = config.len();
+    check.resize(n * k, 0.0);
+    let a = config.operator(strategy, Form::Average);
+    a.apply(xdot, check, k);
+    stats.operator_applications += 1;
+    for_each_row(par, check, k, |i, row| {
+        for (c, e) in row.iter_mut().enumerate() {
+            *e = v[i * k + c] - *e;
+        }
+    });
+    let (mut two, mut inf) = (0.0f64, 0.0f64);
+    for c in 0..k {
+        let (mut rn, mut vn, mut ri, mut vi) = (0.0, 0.0, 0.0f64, 0.0f64);
+        for i in 0..n {
+            let (r, vv) = (check[i * k + c], v[i * k + c]);
+            rn += r * r;
+            vn += vv * vv;
+            ri = ri.max(r.abs());
+            vi = vi.max(vv.abs());
+        }
+        if vn > 0.0 {
+            two = two.max((rn / vn).sqrt());
+        } else if rn > 0.0 {
+            two = f64::INFINITY;
+        }
+        if vi > 0.0 {
+            inf = inf.max(ri / vi);
+        } else if ri > 0.0 {
+            inf = f64::INFINITY;
+        }
+    }
+    stats.true_residual = two;
+    stats.true_residual_inf = inf;
+}
+
+/// Folds the statistics of an earlier attempt into the latest one.
+fn merge(stats: &mut SolveStats, prev: SolveStats) {
+    stats.iterations += prev.iterations;
+    stats.operator_applications += prev.operator_applications;
+    stats.precond_applications += prev.precond_applications;
+    stats.solve_seconds += prev.solve_seconds;
+    let mut h = prev.residual_history;
+    h.extend_from_slice(&stats.residual_history);
+    stats.residual_history = h;
+}

@@ -1,0 +1,54 @@
+//! Memory a solver needs, allocated once and reused across solves of the same shape.
+
+use super::blas::Reducer;
+use crate::par::Par;
+
+/// Blocks and scratch for any method. A solve resizes it only when the shape (N, columns,
+/// restart length) changes, so a time loop of same-shaped solves allocates nothing per
+/// iteration.
+#[derive(Clone, Debug)]
+pub struct Workspace {
+    pub(crate) n: usize,
+    pub(crate) ncols: usize,
+    pub(crate) blocks: Vec<Vec<f64>>,
+    pub(crate) basis: Vec<Vec<f64>>,
+    pub(crate) reducer: Reducer,
+    pub(crate) par: Par,
+}
+
+impl Workspace {
+    /// An empty workspace; the first solve sizes it.
+    pub fn new(par: Par) -> Self {
+        Workspace {
+            n: 0,
+            ncols: 0,
+            blocks: Vec::new(),
+            basis: Vec::new(),
+            reducer: Reducer::new(0, 1, par),
+            par,
+        }
+    }
+
+    /// Makes room for `nblocks` blocks and `nbasis` basis blocks of N x ncols.
+    pub(crate) fn ensure(&mut self, n: usize, ncols: usize, nblocks: usize, nbasis: usize) {
+        let len = n * ncols;
+        if self.n != n || self.ncols != ncols {
+            self.blocks.clear();
+            self.basis.clear();
+            self.reducer = Reducer::new(n, ncols, self.par);
+            self.n = n;
+            self.ncols = ncols;
+        }
+        while self.blocks.len() < nblocks {
+            self.blocks.push(vec![0.0; len]);
+        }
+        while self.basis.len() < nbasis {
+            self.basis.push(vec![0.0; len]);
+        }
+    }
+
+    /// Bytes held.
+    pub fn memory_bytes(&self) -> usize {
+        (self.blocks.len() + self.basis.len()) * self.n * self.ncols * 8
+    }
+}
