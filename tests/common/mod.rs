@@ -1,0 +1,66 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use lmc_sph::prelude::*;
+use lmc_sph::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
+
+/// A configuration in the periodic unit box: `arrangement`, N, kernel, h = factor * spacing,
+/// optionally moved along the exact shear map to time `sheared_to`.
+pub fn config2(
+    arrangement: Arrangement,
+    n: usize,
+    kind: KernelKind,
+    h_factor: f64,
+    sheared_to: f64,
+) -> Configuration<2> {
+    config2_par(arrangement, n, kind, h_factor, sheared_to, Par::Rayon)
+}
+
+/// [`config2`] with the parallelism its loops use.
+pub fn config2_par(
+    arrangement: Arrangement,
+    n: usize,
+    kind: KernelKind,
+    h_factor: f64,
+    sheared_to: f64,
+    par: Par,
+) -> Configuration<2> {
+    let mut pos = arrange::<2>(arrangement, n, 11).unwrap();
+    shear_map(&mut pos, sheared_to).unwrap();
+    let domain = Domain::periodic_unit();
+    domain.wrap_all(&mut pos).unwrap();
+    let p = unit_box_particles(pos, h_factor).unwrap();
+    Configuration::new(p, domain, Kernel::new(kind, 2).unwrap(), par).unwrap()
+}
+
+/// The shear field v = (0, sin 2 pi x) at the particles, row-major.
+pub fn shear_field(c: &Configuration<2>) -> Vec<f64> {
+    c.particles()
+        .positions()
+        .iter()
+        .flat_map(shear_velocity)
+        .collect()
+}
+
+/// A seeded random field in every component.
+pub fn random_field(n: usize, ncols: usize, seed: u64) -> Vec<f64> {
+    let mut rng = lmc_sph::rng::Rng::new(seed);
+    (0..n * ncols).map(|_| rng.uniform_in(-1.0, 1.0)).collect()
+}
+
+/// max_i |a_i - b_i| / max_i |b_i|.
+pub fn rel_inf(a: &[f64], b: &[f64]) -> f64 {
+    let d = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    d / b.iter().map(|x| x.abs()).fold(0.0, f64::max)
+}
+
+/// ||a - b||_2 / ||b||_2.
+pub fn rel_two(a: &[f64], b: &[f64]) -> f64 {
+    let d: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+    let n: f64 = b.iter().map(|x| x * x).sum();
+    (d / n).sqrt()
+}

@@ -1,0 +1,359 @@
+//! The solver issue's required properties: convergence of every applicable solver and
+//! preconditioner pair, agreement with a dense faer solve, residuals measured afresh, the
+//! indefinite spline case, failure reporting, and determinism.
+
+mod common;
+
+use common::{config2, random_field, rel_inf, rel_two, shear_field};
+use faer::linalg::solvers::Solve;
+use faer::Mat;
+use lmc_sph::error::Error;
+use lmc_sph::precond::PrecondKind;
+use lmc_sph::prelude::*;
+use lmc_sph::problems::Arrangement;
+use lmc_sph::solver::{Method, SolverOptions, StopReason, VelocitySolver, VelocitySolverConfig};
+
+const TOL: f64 = 1e-10;
+
+fn solver(method: Method, precond: PrecondKind, strategy: Strategy) -> VelocitySolver {
+    let cfg = VelocitySolverConfig {
+        method,
+        precond,
+        strategy,
+        options: SolverOptions {
+            rtol: TOL,
+            max_iter: 5000,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    VelocitySolver::new(cfg, Par::Rayon).unwrap()
+}
+
+/// Dense reference: x = A^-1 v by faer's LU, and kappa_2(A) from its singular values.
+fn dense_reference(c: &Configuration<2>, v: &[f64], k: usize) -> (Vec<f64>, f64) {
+    let a = c.assemble_dense(Form::Average);
+    let n = c.len();
+    let rhs = Mat::<f64>::from_fn(n, k, |i, j| v[i * k + j]);
+    let x = a.partial_piv_lu().solve(&rhs);
+    let s = a.singular_values().unwrap();
+    let (smax, smin) = s
+        .iter()
+        .fold((0.0f64, f64::MAX), |(a, b), &v| (a.max(v), b.min(v)));
+    let mut out = vec![0.0; n * k];
+    for i in 0..n {
+        for j in 0..k {
+            out[i * k + j] = x[(i, j)];
+        }
+    }
+    (out, smax / smin)
+}
+
+/// Every pair that applies, on SPD problems: Gaussian h = Delta and Wendland C4 h = 1.2 Delta,
+/// on a perturbed lattice and the same lattice sheared to T = 1; shear and random fields.
+#[test]
+fn every_pair_converges_and_matches_the_dense_solve() {
+    for (kind, hf) in [(KernelKind::Gaussian, 1.0), (KernelKind::WendlandC4, 1.2)] {
+        for t in [0.0, 1.0] {
+            let c = config2(Arrangement::Perturbed, 900, kind, hf, t);
+            let n = c.len();
+            for (field, v) in [
+                ("shear", shear_field(&c)),
+                ("random", random_field(n, 2, 5)),
+            ] {
+                let (xref, kappa) = dense_reference(&c, &v, 2);
+                for method in Method::ALL {
+                    for pc in PrecondKind::ALL {
+                        if !method.accepts(pc) {
+                            continue;
+                        }
+                        let mut s = solver(method, pc, Strategy::CachedWeights);
+                        let mut x = vec![0.0; 2 * n];
+                        let what = format!("{kind} T={t} {field} {method}+{pc}");
+                        let st = s
+                            .solve(&c, &v, &mut x, 2)
+                            .unwrap_or_else(|e| panic!("{what}: {e}"));
+                        assert_eq!(st.reason, Some(StopReason::Converged), "{what}");
+                        assert!(st.true_residual <= TOL, "{what}: {}", st.true_residual);
+                        assert!(
+                            st.true_residual_inf <= TOL,
+                            "{what}: {}",
+                            st.true_residual_inf
+                        );
+                        // ||x - x*|| / ||x*|| <= kappa ||r|| / ||v|| per column, plus the dense
+                        // solve's own round-off (kappa * eps * a few).
+                        for col in 0..2 {
+                            let xc: Vec<f64> = x.iter().skip(col).step_by(2).copied().collect();
+                            let rc: Vec<f64> = xref.iter().skip(col).step_by(2).copied().collect();
+                            if rc.iter().all(|&z| z == 0.0) {
+                                assert!(xc.iter().all(|&z| z == 0.0), "{what}");
+                                continue;
+                            }
+                            let err = rel_two(&xc, &rc);
+                            let bound = kappa * (TOL + 1e-14);
+                            assert!(err <= bound, "{what} col {col}: error {err:e} > {bound:e}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The kernel-weighted average of the solved xdot reproduces v, for every evaluation
+/// strategy, measured by a fresh application of the matrix-free operator.
+#[test]
+fn kernel_weighted_average_of_xdot_reproduces_v_for_every_strategy() {
+    let c = config2(Arrangement::Perturbed, 1600, KernelKind::Gaussian, 1.0, 1.0);
+    let v = shear_field(&c);
+    for strategy in Strategy::ALL {
+        let mut s = solver(Method::Cg, PrecondKind::BlockJacobi, strategy);
+        let mut x = v.clone();
+        s.solve(&c, &v, &mut x, 2).unwrap();
+        for check in [Strategy::OnTheFly, strategy] {
+            let mut ax = vec![0.0; v.len()];
+            c.operator(check, Form::Average).apply(&x, &mut ax, 2);
+            let r = rel_inf(&ax, &v);
+            assert!(r <= TOL, "{strategy} checked by {check}: {r:e}");
+        }
+    }
+}
+
+/// v_x = 0 and A is linear, so xdot_x = 0 (to round-off; here exactly, as the column's
+/// right-hand side vanishes) whatever the method.
+#[test]
+fn shear_field_gives_zero_x_component() {
+    let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
+    let v = shear_field(&c);
+    for (m, pc) in [
+        (Method::Cg, PrecondKind::Ic0),
+        (Method::Gmres, PrecondKind::Ilu0),
+        (Method::Minres, PrecondKind::None),
+        (Method::Bicgstab, PrecondKind::BlockJacobi),
+    ] {
+        let mut s = solver(m, pc, Strategy::CachedNeighbours);
+        let mut x = v.clone();
+        s.solve(&c, &v, &mut x, 2).unwrap();
+        let worst = x.iter().step_by(2).fold(0.0f64, |a, b| a.max(b.abs()));
+        let scale = x
+            .iter()
+            .skip(1)
+            .step_by(2)
+            .fold(0.0f64, |a, b| a.max(b.abs()));
+        assert!(worst <= 1e-14 * scale, "{m}: max |xdot_x| = {worst:e}");
+    }
+}
+
+/// Cubic spline at h = 1.5 Delta on a perturbed lattice: S has negative eigenvalues, CG must
+/// stop with the indefinite-operator reason (never a converged wrong answer), while GMRES and
+/// MINRES converge.
+///
+/// The system is also nearly singular (the lattice symbol of M4 crosses zero near this h, so
+/// on a perturbed lattice some eigenvalues of S come within 1e-4 of zero relative to the
+/// largest): restarted GMRES(50) stagnates near 1e-5, so GMRES runs unrestarted (m = N, where
+/// it must terminate by N iterations) and MINRES gets a generous cap.
+#[test]
+fn cubic_spline_is_indefinite_cg_says_so_gmres_and_minres_converge() {
+    let c = config2(
+        Arrangement::Perturbed,
+        400,
+        KernelKind::CubicSpline,
+        1.5,
+        0.0,
+    );
+    let n = c.len();
+    let s_dense = c.assemble_dense(Form::Symmetric);
+    let eig = s_dense.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
+    let lmin = eig.iter().copied().fold(f64::MAX, f64::min);
+    assert!(
+        lmin < 0.0,
+        "S should be indefinite here, lambda_min = {lmin:e}"
+    );
+    let v = shear_field(&c);
+    let mut x = vec![0.0; 2 * n];
+    match solver(Method::Cg, PrecondKind::None, Strategy::CachedWeights).solve(&c, &v, &mut x, 2) {
+        Err(Error::Solver { reason, stats }) => {
+            assert_eq!(reason, StopReason::IndefiniteOperator);
+            assert!(stats.iterations > 0);
+        }
+        other => panic!("CG must report the indefinite operator, got {other:?}"),
+    }
+    for (method, restart) in [(Method::Gmres, n), (Method::Minres, 1)] {
+        let cfg = VelocitySolverConfig {
+            method,
+            precond: PrecondKind::None,
+            options: SolverOptions {
+                rtol: TOL,
+                max_iter: 10 * n,
+                restart,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let mut x = vec![0.0; 2 * n];
+        let st = VelocitySolver::new(cfg, Par::Rayon)
+            .unwrap()
+            .solve(&c, &v, &mut x, 2)
+            .unwrap_or_else(|e| panic!("{method}: {e}"));
+        assert!(
+            st.true_residual <= TOL && st.true_residual_inf <= TOL,
+            "{method}"
+        );
+    }
+}
+
+#[test]
+fn iteration_cap_is_an_error_with_the_statistics_so_far() {
+    let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
+    let v = shear_field(&c);
+    for m in [Method::Cg, Method::Gmres, Method::Minres, Method::Bicgstab] {
+        let cfg = VelocitySolverConfig {
+            method: m,
+            precond: PrecondKind::None,
+            options: SolverOptions {
+                max_iter: 5,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let mut s = VelocitySolver::new(cfg, Par::Rayon).unwrap();
+        let mut x = vec![0.0; v.len()];
+        match s.solve(&c, &v, &mut x, 2) {
+            Err(Error::Solver { reason, stats }) => {
+                assert_eq!(reason, StopReason::MaxIterations, "{m}");
+                assert_eq!(stats.iterations, 5, "{m}");
+                assert_eq!(stats.residual_history.len(), 6, "{m}");
+                assert!(
+                    stats.true_residual > TOL && stats.true_residual.is_finite(),
+                    "{m}"
+                );
+            }
+            other => panic!("{m}: expected the iteration cap, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn nan_zero_and_warm_start_inputs() {
+    let c = config2(
+        Arrangement::Perturbed,
+        400,
+        KernelKind::WendlandC4,
+        1.2,
+        0.5,
+    );
+    let n = c.len();
+    let mut s = solver(Method::Cg, PrecondKind::Ic0, Strategy::CachedWeights);
+    // NaN in v: an error naming the non-finite input, before any iteration.
+    let mut v = shear_field(&c);
+    v[17] = f64::NAN;
+    let mut x = vec![0.0; 2 * n];
+    match s.solve(&c, &v, &mut x, 2) {
+        Err(Error::NonFinite { what, index, .. }) => {
+            assert_eq!(what, "fluid velocity");
+            assert_eq!(index, 17);
+        }
+        other => panic!("expected a non-finite input error, got {other:?}"),
+    }
+    // v = 0: xdot = 0 in zero iterations, whatever the start.
+    let zero = vec![0.0; 2 * n];
+    let mut x = random_field(n, 2, 9);
+    let st = s.solve(&c, &zero, &mut x, 2).unwrap();
+    assert_eq!(st.iterations, 0);
+    assert!(x.iter().all(|&e| e == 0.0));
+    // Warm start at the solution: zero iterations.
+    let v = random_field(n, 2, 4);
+    let mut x = vec![0.0; 2 * n];
+    let first = s.solve(&c, &v, &mut x, 2).unwrap();
+    assert!(first.iterations > 0);
+    let again = s.solve(&c, &v, &mut x, 2).unwrap();
+    assert_eq!(again.iterations, 0);
+    // Mismatched lengths are an error, not a panic.
+    let mut short = vec![0.0; n];
+    assert!(matches!(
+        s.solve(&c, &v, &mut short, 2),
+        Err(Error::LengthMismatch { .. })
+    ));
+}
+
+#[test]
+fn bad_options_and_unsound_pairs_are_refused() {
+    let bad = [
+        SolverOptions {
+            rtol: -1.0,
+            ..Default::default()
+        },
+        SolverOptions {
+            rtol: f64::NAN,
+            ..Default::default()
+        },
+        SolverOptions {
+            max_iter: 0,
+            ..Default::default()
+        },
+        SolverOptions {
+            rtol: 0.0,
+            atol: 0.0,
+            ..Default::default()
+        },
+    ];
+    for options in bad {
+        let cfg = VelocitySolverConfig {
+            options,
+            ..Default::default()
+        };
+        assert!(VelocitySolver::new(cfg, Par::Seq).is_err(), "{options:?}");
+    }
+    for (method, precond) in [
+        (Method::Cg, PrecondKind::Ilu0),
+        (Method::Gmres, PrecondKind::Ic0),
+    ] {
+        let cfg = VelocitySolverConfig {
+            method,
+            precond,
+            ..Default::default()
+        };
+        assert!(
+            VelocitySolver::new(cfg, Par::Seq).is_err(),
+            "{method}+{precond}"
+        );
+    }
+}
+
+/// Same input, 1 and 2 rayon threads: bit-identical xdot and identical statistics.
+#[test]
+fn deterministic_across_thread_counts() {
+    let run = |threads: usize, m: Method, pc: PrecondKind| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let c = config2(Arrangement::Perturbed, 3000, KernelKind::Gaussian, 1.0, 1.0);
+            let v = random_field(c.len(), 2, 1);
+            let mut x = vec![0.0; v.len()];
+            let st = solver(m, pc, Strategy::CachedNeighbours)
+                .solve(&c, &v, &mut x, 2)
+                .unwrap();
+            (
+                x.iter().map(|e| e.to_bits()).collect::<Vec<_>>(),
+                st.iterations,
+                st.residual_history,
+            )
+        })
+    };
+    for (m, pc) in [
+        (Method::Cg, PrecondKind::BlockJacobi),
+        (Method::Gmres, PrecondKind::Chebyshev),
+        (Method::Minres, PrecondKind::Ssor),
+        (Method::Bicgstab, PrecondKind::Ilu0),
+    ] {
+        let a = run(1, m, pc);
+        let b = run(2, m, pc);
+        assert_eq!(a.1, b.1, "{m}: iterations");
+        assert!(a.0 == b.0, "{m}: xdot differs between 1 and 2 threads");
+        let ha: Vec<u64> = a.2.iter().map(|e| e.to_bits()).collect();
+        let hb: Vec<u64> = b.2.iter().map(|e| e.to_bits()).collect();
+        assert_eq!(ha, hb, "{m}: residual history");
+    }
+}
