@@ -14,12 +14,13 @@
 //!
 //! The data flows through the modules in this order:
 //! [`kernel`] -> [`geometry`] -> [`particles`] -> [`neighbours`] -> [`configuration`] ->
-//! [`operator`] -> [`solver`] -> [`problems`] -> [`io`].
+//! [`operator`] -> [`solver`] -> [`integrate`] -> [`problems`] -> [`io`].
 #![warn(missing_docs)]
 
 pub mod configuration;
 pub mod error;
 pub mod geometry;
+pub mod integrate;
 pub mod io;
 pub mod kernel;
 pub mod neighbours;
