@@ -75,12 +75,7 @@ pub fn read_csv(path: &Path) -> Result<CsvTable> {
         if row.len() != header.len() {
             return Err(Error::Parse {
                 path: path.into(),
-                reason: format!(
-                    "line {} has {} fields, header {}",
-                    k + 2,
-                    row.len(),
-                    header.len()
-                ),
+                reason: format!("line {} has {} fields, header {}", k + 2, row.len(), header.len()),
             });
         }
         rows.push(row);

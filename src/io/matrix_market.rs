@@ -29,10 +29,7 @@ pub fn read_matrix_market(path: &Path) -> Result<CsMat<f64>> {
     };
     let mut lines = text.lines();
     let header = lines.next().ok_or_else(|| bad("empty file".into()))?;
-    let h: Vec<String> = header
-        .split_whitespace()
-        .map(|w| w.to_lowercase())
-        .collect();
+    let h: Vec<String> = header.split_whitespace().map(|w| w.to_lowercase()).collect();
     if h.len() < 5 || h[0] != "%%matrixmarket" || h[2] != "coordinate" || h[3] != "real" {
         return Err(bad(format!("unsupported header '{header}'")));
     }
@@ -45,10 +42,7 @@ pub fn read_matrix_market(path: &Path) -> Result<CsMat<f64>> {
     let size = body.next().ok_or_else(|| bad("missing size line".into()))?;
     let dims: Vec<usize> = size
         .split_whitespace()
-        .map(|w| {
-            w.parse()
-                .map_err(|_| bad(format!("bad size line '{size}'")))
-        })
+        .map(|w| w.parse().map_err(|_| bad(format!("bad size line '{size}'"))))
         .collect::<Result<_>>()?;
     if dims.len() != 3 {
         return Err(bad(format!("bad size line '{size}'")));
@@ -67,9 +61,7 @@ pub fn read_matrix_market(path: &Path) -> Result<CsMat<f64>> {
         };
         let i = parse_idx(w[0], dims[0])?;
         let j = parse_idx(w[1], dims[1])?;
-        let v: f64 = w[2]
-            .parse()
-            .map_err(|_| bad(format!("bad value in '{line}'")))?;
+        let v: f64 = w[2].parse().map_err(|_| bad(format!("bad value in '{line}'")))?;
         tri.add_triplet(i, j, v);
         if symmetric && i != j {
             tri.add_triplet(j, i, v);

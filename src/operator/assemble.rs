@@ -43,8 +43,7 @@ pub struct SparseOperator {
 impl SparseOperator {
     /// Wraps a square CSR matrix; `None` if it is not square or is stored by columns.
     pub fn new(matrix: CsMat<f64>, par: Par) -> Option<Self> {
-        (matrix.rows() == matrix.cols() && matrix.is_csr())
-            .then_some(SparseOperator { matrix, par })
+        (matrix.rows() == matrix.cols() && matrix.is_csr()).then_some(SparseOperator { matrix, par })
     }
 
     /// The matrix.

@@ -101,7 +101,11 @@ impl LinearOperator for CachedWeights {
             let idx = &self.indices[lo..hi];
             let val = &self.values[lo..hi];
             if ncols == 1 {
-                yi[0] = idx.iter().zip(val).map(|(&j, &w)| w * x[j as usize]).sum();
+                yi[0] = idx
+                    .iter()
+                    .zip(val)
+                    .map(|(&j, &w)| w * x[j as usize])
+                    .sum();
             } else {
                 yi.fill(0.0);
                 for (&j, &w) in idx.iter().zip(val) {

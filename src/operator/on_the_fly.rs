@@ -37,14 +37,15 @@ impl<const D: usize> LinearOperator for OnTheFly<'_, D> {
         let form = self.form;
         for_each_row(c.par(), y, ncols, |i, yi| {
             yi.fill(0.0);
-            c.search().for_each_candidate(&pos[i], radius, &mut |j| {
-                let j = j as usize;
-                let r2 = domain.distance_sq(&pos[i], &pos[j]);
-                if interacts(r2, kappa, h[i], h[j]) {
-                    let w = m[j] * kernel.pair_weight(r2, h[i], h[j]);
-                    axpy_row(yi, w, &x[j * ncols..(j + 1) * ncols]);
-                }
-            });
+            c.search()
+                .for_each_candidate(&pos[i], radius, &mut |j| {
+                    let j = j as usize;
+                    let r2 = domain.distance_sq(&pos[i], &pos[j]);
+                    if interacts(r2, kappa, h[i], h[j]) {
+                        let w = m[j] * kernel.pair_weight(r2, h[i], h[j]);
+                        axpy_row(yi, w, &x[j * ncols..(j + 1) * ncols]);
+                    }
+                });
             let s = form.row_scale(m[i], rho[i]);
             yi.iter_mut().for_each(|v| *v *= s);
         });

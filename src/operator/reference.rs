@@ -27,11 +27,7 @@ impl<const D: usize> ReferenceOperator<D> {
         };
         let n = particles.len();
         op.density = (0..n)
-            .map(|i| {
-                (0..n)
-                    .map(|j| op.particles.masses()[j] * op.weight(i, j))
-                    .sum()
-            })
+            .map(|i| (0..n).map(|j| op.particles.masses()[j] * op.weight(i, j)).sum())
             .collect();
         op
     }
@@ -66,10 +62,9 @@ impl<const D: usize> LinearOperator for ReferenceOperator<D> {
         for i in 0..n {
             let s = self.form.row_scale(m[i], self.density[i]);
             for c in 0..ncols {
-                y[i * ncols + c] = s
-                    * (0..n)
-                        .map(|j| m[j] * self.weight(i, j) * x[j * ncols + c])
-                        .sum::<f64>();
+                y[i * ncols + c] = s * (0..n)
+                    .map(|j| m[j] * self.weight(i, j) * x[j * ncols + c])
+                    .sum::<f64>();
             }
         }
     }

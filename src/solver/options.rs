@@ -33,22 +33,13 @@ impl SolverOptions {
     /// Checks the options: tolerances finite and non-negative (not both zero), caps positive.
     pub fn validate(&self) -> Result<()> {
         if !(self.rtol.is_finite() && self.rtol >= 0.0) {
-            return Err(Error::invalid(
-                "rtol",
-                format!("{} must be finite and >= 0", self.rtol),
-            ));
+            return Err(Error::invalid("rtol", format!("{} must be finite and >= 0", self.rtol)));
         }
         if !(self.atol.is_finite() && self.atol >= 0.0) {
-            return Err(Error::invalid(
-                "atol",
-                format!("{} must be finite and >= 0", self.atol),
-            ));
+            return Err(Error::invalid("atol", format!("{} must be finite and >= 0", self.atol)));
         }
         if self.rtol == 0.0 && self.atol == 0.0 {
-            return Err(Error::invalid(
-                "tolerance",
-                "rtol and atol cannot both be zero",
-            ));
+            return Err(Error::invalid("tolerance", "rtol and atol cannot both be zero"));
         }
         if self.max_iter == 0 {
             return Err(Error::invalid("max_iter", "must be at least 1"));
