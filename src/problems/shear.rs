@@ -13,10 +13,7 @@ pub fn shear_velocity<const D: usize>(x: &[f64; D]) -> [f64; D] {
 /// does to particles in the steady shear flow); wrap into the box afterwards.
 pub fn shear_map<const D: usize>(positions: &mut [[f64; D]], t: f64) -> Result<()> {
     if D < 2 {
-        return Err(Error::invalid(
-            "dimension",
-            "the shear map needs at least two axes",
-        ));
+        return Err(Error::invalid("dimension", "the shear map needs at least two axes"));
     }
     if !t.is_finite() {
         return Err(Error::invalid("shear time", format!("{t} is not finite")));
