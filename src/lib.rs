@@ -14,12 +14,16 @@
 //!
 //! The data flows through the modules in this order:
 //! [`kernel`] -> [`geometry`] -> [`particles`] -> [`neighbours`] -> [`configuration`] ->
-//! [`operator`] -> [`precond`] -> [`solver`] -> [`problems`] -> [`io`].
+//! [`operator`] -> [`precond`] -> [`solver`] -> [`scheme`] -> [`integrate`] -> [`problems`] ->
+//! [`diagnostics`] -> [`run`] -> [`io`].
 #![warn(missing_docs)]
 
 pub mod configuration;
+pub mod diagnostics;
 pub mod error;
 pub mod geometry;
+pub mod gradient;
+pub mod integrate;
 pub mod io;
 pub mod kernel;
 pub mod neighbours;
@@ -29,6 +33,8 @@ pub mod particles;
 pub mod precond;
 pub mod problems;
 pub mod rng;
+pub mod run;
+pub mod scheme;
 pub mod solver;
 
 /// The types most programs need.
