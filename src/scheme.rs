@@ -1,0 +1,325 @@
+//! The two schemes side by side: standard SPH (xdot = v) and the mass-conserving scheme of
+//! Imaeda & Inutsuka (xdot = A(x)^-1 v, solved at every stage, warm-started from the previous
+//! solution). Both share one state, positions x and fluid velocities v, and implement the
+//! integrators' [`System`] trait, so an integrator never knows whether a solve happened.
+//!
+//! The fluid velocity is either *prescribed* (an analytic field sampled at the particle
+//! positions; the state v is then unused) or *evolved*: v_i is the fluid velocity at a point
+//! moving with xdot_i, so dv_i/dt = a_i + ((xdot_i - v_i) . grad) v_i, with a_i from an
+//! acceleration hook (zero for P = 0) and grad v from [`crate::gradient`].
+
+use std::fmt;
+use std::str::FromStr;
+use std::sync::Arc;
+
+use crate::configuration::Configuration;
+use crate::diagnostics::SolveRecord;
+use crate::error::{check_len, Error, Result};
+use crate::geometry::Domain;
+use crate::gradient::{velocity_gradient, GradientKind};
+use crate::integrate::System;
+use crate::kernel::Kernel;
+use crate::par::Par;
+use crate::particles::Particles;
+use crate::solver::{VelocitySolver, VelocitySolverConfig};
+
+/// Which particle velocity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SchemeKind {
+    /// xdot = v.
+    Standard,
+    /// xdot = A^-1 v (Eq. 1).
+    MassConserving,
+}
+
+impl SchemeKind {
+    /// Both, standard first.
+    pub const ALL: [SchemeKind; 2] = [SchemeKind::Standard, SchemeKind::MassConserving];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            SchemeKind::Standard => "standard",
+            SchemeKind::MassConserving => "mass-conserving",
+        }
+    }
+}
+
+impl fmt::Display for SchemeKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(self.name())
+    }
+}
+
+impl FromStr for SchemeKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        SchemeKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| Error::UnknownName {
+                what: "scheme",
+                name: s.into(),
+                expected: "standard, mass-conserving".into(),
+            })
+    }
+}
+
+/// How the fluid velocity is known.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum VelocityMode {
+    /// Sampled from the analytic field at the current positions.
+    Prescribed,
+    /// Integrated: dv/dt = a + ((xdot - v) . grad) v.
+    Evolved,
+}
+
+impl VelocityMode {
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            VelocityMode::Prescribed => "prescribed",
+            VelocityMode::Evolved => "evolved",
+        }
+    }
+}
+
+impl fmt::Display for VelocityMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(self.name())
+    }
+}
+
+impl FromStr for VelocityMode {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "prescribed" => Ok(VelocityMode::Prescribed),
+            "evolved" => Ok(VelocityMode::Evolved),
+            _ => Err(Error::UnknownName {
+                what: "velocity mode",
+                name: s.into(),
+                expected: "prescribed, evolved".into(),
+            }),
+        }
+    }
+}
+
+/// An analytic velocity field v(x, t).
+pub type VelocityField<const D: usize> = Arc<dyn Fn(&[f64; D], f64) -> [f64; D] + Send + Sync>;
+
+/// An acceleration hook: fills a (N x D, row-major) from the configuration and the fluid
+/// velocities. Zero when absent (pressureless flow).
+pub type Acceleration<const D: usize> =
+    Box<dyn FnMut(&Configuration<D>, &[f64], &mut [f64]) -> Result<()> + Send>;
+
+/// Everything a scheme needs besides the state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SchemeConfig {
+    /// Standard or mass-conserving.
+    pub kind: SchemeKind,
+    /// Prescribed or evolved fluid velocity.
+    pub velocity: VelocityMode,
+    /// The gradient estimate for the evolved velocity.
+    pub gradient: GradientKind,
+    /// The Eq. (1) solver (mass-conserving scheme only).
+    pub solver: VelocitySolverConfig,
+}
+
+/// A scheme for particles of fixed masses and smoothing lengths in a box.
+pub struct Scheme<const D: usize> {
+    cfg: SchemeConfig,
+    domain: Domain<D>,
+    kernel: Kernel,
+    masses: Vec<f64>,
+    h: Vec<f64>,
+    par: Par,
+    field: Option<VelocityField<D>>,
+    accel: Option<Acceleration<D>>,
+    solver: Option<VelocitySolver>,
+    xdot: Vec<f64>,
+    fluid: Vec<f64>,
+    grad: Vec<f64>,
+    records: Vec<SolveRecord>,
+}
+
+impl<const D: usize> fmt::Debug for Scheme<D> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Scheme").field("cfg", &self.cfg).finish()
+    }
+}
+
+impl<const D: usize> Scheme<D> {
+    /// A scheme. `field` is required for the prescribed mode (and used for nothing else).
+    pub fn new(
+        cfg: SchemeConfig,
+        domain: Domain<D>,
+        kernel: Kernel,
+        masses: Vec<f64>,
+        h: Vec<f64>,
+        field: Option<VelocityField<D>>,
+        par: Par,
+    ) -> Result<Self> {
+        if cfg.velocity == VelocityMode::Prescribed && field.is_none() {
+            return Err(Error::invalid(
+                "velocity",
+                "the prescribed mode needs a velocity field",
+            ));
+        }
+        check_len("smoothing lengths", masses.len(), h.len())?;
+        let solver = match cfg.kind {
+            SchemeKind::MassConserving => Some(VelocitySolver::new(cfg.solver, par)?),
+            SchemeKind::Standard => None,
+        };
+        let n = masses.len();
+        Ok(Scheme {
+            cfg,
+            domain,
+            kernel,
+            masses,
+            h,
+            par,
+            field,
+            accel: None,
+            solver,
+            xdot: vec![0.0; n * D],
+            fluid: vec![0.0; n * D],
+            grad: vec![0.0; n * D * D],
+            records: Vec::new(),
+        })
+    }
+
+    /// Sets the acceleration hook a_i (the hydrodynamics fills it; zero without).
+    pub fn set_acceleration(&mut self, accel: Acceleration<D>) {
+        self.accel = Some(accel);
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SchemeConfig {
+        &self.cfg
+    }
+
+    /// The box.
+    pub fn domain(&self) -> &Domain<D> {
+        &self.domain
+    }
+
+    /// The particle velocity of the last evaluation (the next solve's warm start).
+    pub fn particle_velocity(&self) -> &[f64] {
+        &self.xdot
+    }
+
+    /// Sets the warm start of the next solve (e.g. from a snapshot).
+    pub fn set_particle_velocity(&mut self, xdot: &[f64]) -> Result<()> {
+        check_len("particle velocity", self.xdot.len(), xdot.len())?;
+        self.xdot.copy_from_slice(xdot);
+        Ok(())
+    }
+
+    /// The fluid velocity of the last evaluation.
+    pub fn fluid_velocity(&self) -> &[f64] {
+        &self.fluid
+    }
+
+    /// The statistics of every solve so far.
+    pub fn records(&self) -> &[SolveRecord] {
+        &self.records
+    }
+
+    /// The configuration (tree, lists, density) of the positions `x` (flat, N x D).
+    pub fn configuration(&self, x: &[f64]) -> Result<Configuration<D>> {
+        check_len("positions", self.masses.len() * D, x.len())?;
+        let pos: Vec<[f64; D]> = x
+            .chunks_exact(D)
+            .map(|c| std::array::from_fn(|k| c[k]))
+            .collect();
+        let particles = Particles::new(pos, self.masses.clone(), self.h.clone())?;
+        Configuration::new(particles, self.domain, self.kernel, self.par)
+    }
+
+    /// Evaluates the scheme at (t, x, v): builds the configuration, forms the fluid velocity,
+    /// solves for xdot (mass-conserving) and returns the configuration for diagnostics.
+    /// `xdot` and the fluid velocity are then available through the accessors.
+    pub fn evaluate(&mut self, t: f64, x: &[f64], v: &[f64]) -> Result<Configuration<D>> {
+        let config = self.configuration(x)?;
+        check_len("fluid velocities", self.fluid.len(), v.len())?;
+        match self.cfg.velocity {
+            VelocityMode::Prescribed => {
+                let f = self.field.as_ref().expect("checked at construction");
+                for (p, out) in config
+                    .particles()
+                    .positions()
+                    .iter()
+                    .zip(self.fluid.chunks_exact_mut(D))
+                {
+                    out.copy_from_slice(&f(p, t));
+                }
+            }
+            VelocityMode::Evolved => self.fluid.copy_from_slice(v),
+        }
+        match self.solver.as_mut() {
+            None => self.xdot.copy_from_slice(&self.fluid),
+            Some(solver) => {
+                let stats = solver.solve(&config, &self.fluid, &mut self.xdot, D)?;
+                self.records.push(SolveRecord::from_stats(t, &stats));
+            }
+        }
+        Ok(config)
+    }
+}
+
+impl<const D: usize> System for Scheme<D> {
+    fn rates(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        v: &[f64],
+        dxdt: &mut [f64],
+        dvdt: &mut [f64],
+    ) -> Result<()> {
+        let config = self.evaluate(t, x, v)?;
+        dxdt.copy_from_slice(&self.xdot);
+        match self.cfg.velocity {
+            // The state v is not used: the field is sampled afresh at every stage.
+            VelocityMode::Prescribed => dvdt.fill(0.0),
+            VelocityMode::Evolved => {
+                match self.accel.as_mut() {
+                    Some(a) => a(&config, &self.fluid, dvdt)?,
+                    None => dvdt.fill(0.0),
+                }
+                if self.cfg.kind == SchemeKind::MassConserving {
+                    velocity_gradient(&config, &self.fluid, self.cfg.gradient, &mut self.grad);
+                    for i in 0..config.len() {
+                        for l in 0..D {
+                            let mut s = 0.0;
+                            for k in 0..D {
+                                let rel = self.xdot[i * D + k] - self.fluid[i * D + k];
+                                s += rel * self.grad[i * D * D + l * D + k];
+                            }
+                            dvdt[i * D + l] += s;
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn project(&mut self, x: &mut [f64]) -> Result<()> {
+        for (index, p) in x.chunks_exact_mut(D).enumerate() {
+            for (axis, c) in p.iter_mut().enumerate() {
+                let value = *c;
+                *c = self
+                    .domain
+                    .wrap_coordinate(axis, value)
+                    .ok_or(Error::CannotWrap {
+                        index,
+                        axis,
+                        value,
+                        length: self.domain.lengths()[axis],
+                    })?;
+            }
+        }
+        Ok(())
+    }
+}
