@@ -78,12 +78,14 @@ impl FromStr for KernelKind {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Definiteness {
-    /// Non-negative Fourier transform: W is positive definite (Wendland kernels).
+    /// Non-negative Fourier transform: W is positive definite (Wendland kernels; the B-splines
+    /// in 1D).
     PositiveDefinite,
     /// Positive definite before truncation; truncation leaves negative Fourier lobes of relative
     /// size about exp(-q_c^2) (1e-4 at q_c = 3), harmless at h of the order of the spacing.
     NearlyPositiveDefinite,
-    /// Negative Fourier lobes of order 1e-4 (the B-splines): W can be indefinite, CG may break down.
+    /// Negative Fourier lobes of order 1e-4 (the B-splines in 2D and 3D): W can be indefinite,
+    /// CG may break down.
     Indefinite,
 }
 
@@ -201,6 +203,12 @@ impl Kernel {
     pub fn definiteness(&self) -> Definiteness {
         match self.kind {
             KernelKind::Gaussian => Definiteness::NearlyPositiveDefinite,
+            // In 1D the B-splines are convolution powers of a box: their transform is
+            // sinc^4 (M4) or sinc^6 (M6) >= 0, so they are positive definite there; only the
+            // radial extension to 2D and 3D has negative Fourier lobes.
+            KernelKind::CubicSpline | KernelKind::QuinticSpline if self.dim == 1 => {
+                Definiteness::PositiveDefinite
+            }
             KernelKind::CubicSpline | KernelKind::QuinticSpline => Definiteness::Indefinite,
             _ => Definiteness::PositiveDefinite,
         }
