@@ -58,13 +58,13 @@ fn check_lists<const D: usize>(
                     let mut c3 = combo;
                     let mut r2 = 0.0;
                     let mut valid = true;
-                    for k in 0..D {
+                    for (k, (xi, xj)) in x[i].iter().zip(&x[j]).enumerate() {
                         let s = (c3 % 3) as f64 - 1.0;
                         c3 /= 3;
                         if s != 0.0 && !domain.periodic()[k] {
                             valid = false;
                         }
-                        let d = x[i][k] - x[j][k] + s * domain.lengths()[k];
+                        let d = xi - xj + s * domain.lengths()[k];
                         r2 += d * d;
                     }
                     if valid {

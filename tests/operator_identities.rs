@@ -878,7 +878,7 @@ fn check_invariance<const D: usize>(arr: Arrangement, n: usize, kind: KernelKind
     // wrap), by at most 2 ulp of L = 1 per coordinate, so each distance moves by <= 4 sqrt(D)
     // eps and each weight by max|W'| times that. Row sums of those changes, over rho_i, plus
     // the ordinary round-off of both computations.
-    let shift: [f64; 3] = [0.3183, 0.7071, 0.1234];
+    let shift: [f64; 3] = [0.2917, 0.6433, 0.1234];
     let moved: Vec<[f64; D]> = c
         .particles()
         .positions()
@@ -951,7 +951,7 @@ fn gaussian_cut_off_on_a_lattice_shell() {
         on_cut, 4,
         "the (+-3, 0), (0, +-3) lattice vectors lie on the cut-off"
     );
-    let moved: Vec<[f64; 2]> = x.iter().map(|p| [p[0] + 0.3183, p[1] + 0.7071]).collect();
+    let moved: Vec<[f64; 2]> = x.iter().map(|p| [p[0] + 0.2917, p[1] + 0.6433]).collect();
     let p2 = Particles::uniform(moved, c.particles().masses()[0], h).unwrap();
     let c2 = Configuration::new(p2, *c.domain(), *c.kernel(), Par::Seq).unwrap();
     let ones = vec![1.0; c.len()];

@@ -4,7 +4,11 @@ use lmc_sph::problems::{arrange, unit_box_particles, Arrangement};
 
 #[test]
 fn kd_tree_lists_equal_brute_force_and_rows_sum_to_one() {
-    for arr in [Arrangement::Lattice, Arrangement::Random, Arrangement::Perturbed] {
+    for arr in [
+        Arrangement::Lattice,
+        Arrangement::Random,
+        Arrangement::Perturbed,
+    ] {
         let pos = arrange::<2>(arr, 400, 7).unwrap();
         let p = unit_box_particles(pos, 1.3).unwrap();
         let k = Kernel::new(KernelKind::WendlandC2, 2).unwrap();
