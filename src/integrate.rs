@@ -424,13 +424,13 @@ pub fn cfl_dt(courant: f64, h: f64, velocities: &[f64], dim: usize, dt_max: f64)
             format!("{h} must be finite and positive"),
         ));
     }
-    if !(dt_max > 0.0) || dt_max.is_nan() {
+    if dt_max.is_nan() || dt_max <= 0.0 {
         return Err(Error::invalid(
             "maximum time step",
             format!("{dt_max} must be positive"),
         ));
     }
-    if dim == 0 || velocities.len() % dim != 0 {
+    if dim == 0 || !velocities.len().is_multiple_of(dim) {
         return Err(Error::invalid(
             "velocities",
             format!(

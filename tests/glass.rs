@@ -35,9 +35,9 @@ fn max_structure_factor(x: &[[f64; 2]]) -> f64 {
                 continue;
             }
             let (mut re, mut im) = (0.0, 0.0);
-            for p in 0..n {
-                let (s1, c1) = ex[p][(a + nk) as usize];
-                let (s2, c2) = ey[p][b as usize];
+            for (px, py) in ex.iter().zip(&ey) {
+                let (s1, c1) = px[(a + nk) as usize];
+                let (s2, c2) = py[b as usize];
                 re += c1 * c2 - s1 * s2;
                 im += c1 * s2 + s1 * c2;
             }

@@ -266,10 +266,10 @@ fn leapfrog_is_exactly_kick_drift_kick_when_dx_dt_is_v() {
         integ
             .step(&mut Anharmonic, n as f64 * dt, dt, &mut x, &mut v)
             .unwrap();
-        for k in 0..3 {
-            let vh = vr[k] + 0.5 * dt * (-xr[k] * xr[k] * xr[k]);
-            xr[k] += dt * vh;
-            vr[k] = vh + 0.5 * dt * (-xr[k] * xr[k] * xr[k]);
+        for (q, p) in xr.iter_mut().zip(vr.iter_mut()) {
+            let vh = *p + 0.5 * dt * (-*q * *q * *q);
+            *q += dt * vh;
+            *p = vh + 0.5 * dt * (-*q * *q * *q);
         }
     }
     assert_eq!(x, xr);

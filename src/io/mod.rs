@@ -1,11 +1,16 @@
-//! Files: Matrix Market export, CSV particle tables, JSON metadata. Floats are written in
+//! Files: Matrix Market export, CSV particle tables, JSON metadata, PNG figures. Floats are written in
 //! Rust's shortest round-trip form, so every value reads back bit-exact.
 
 mod csv;
 mod matrix_market;
+mod plot;
 
 pub use csv::{read_csv, write_csv, CsvTable};
 pub use matrix_market::{read_matrix_market, write_matrix_market};
+pub use plot::{
+    plot_density_error, plot_fig1, viridis, DensityErrorOptions, DensityErrorSeries, Fig1Options,
+    PanelData,
+};
 
 use std::path::Path;
 
