@@ -109,6 +109,18 @@ pub enum Error {
         /// Everything measured up to the stop.
         stats: Box<SolveStats>,
     },
+    /// A time integration stopped: where, and why (snapshots written before stay).
+    #[error("{scheme} run stopped at t = {t} (step {step}): {source}")]
+    RunStopped {
+        /// The scheme.
+        scheme: String,
+        /// Time reached.
+        t: f64,
+        /// Steps taken.
+        step: usize,
+        /// The cause (a solver failure carries its statistics).
+        source: Box<Error>,
+    },
     /// A factorisation (direct solver or preconditioner) failed.
     #[error("factorisation failed: {0}")]
     Factorisation(String),

@@ -237,10 +237,36 @@ impl<const D: usize> Scheme<D> {
         Configuration::new(particles, self.domain, self.kernel, self.par)
     }
 
+    /// The smoothing lengths.
+    pub fn smoothing_lengths(&self) -> &[f64] {
+        &self.h
+    }
+
     /// Evaluates the scheme at (t, x, v): builds the configuration, forms the fluid velocity,
-    /// solves for xdot (mass-conserving) and returns the configuration for diagnostics.
+    /// solves for xdot (mass-conserving), records the solve, and returns the configuration.
     /// `xdot` and the fluid velocity are then available through the accessors.
     pub fn evaluate(&mut self, t: f64, x: &[f64], v: &[f64]) -> Result<Configuration<D>> {
+        self.evaluate_inner(t, x, v, true)
+    }
+
+    /// [`Scheme::evaluate`] without recording the solve (for output-time diagnostics, so the
+    /// solve statistics count the time loop's solves only).
+    pub fn evaluate_unrecorded(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        v: &[f64],
+    ) -> Result<Configuration<D>> {
+        self.evaluate_inner(t, x, v, false)
+    }
+
+    fn evaluate_inner(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        v: &[f64],
+        record: bool,
+    ) -> Result<Configuration<D>> {
         let config = self.configuration(x)?;
         check_len("fluid velocities", self.fluid.len(), v.len())?;
         match self.cfg.velocity {
@@ -261,7 +287,9 @@ impl<const D: usize> Scheme<D> {
             None => self.xdot.copy_from_slice(&self.fluid),
             Some(solver) => {
                 let stats = solver.solve(&config, &self.fluid, &mut self.xdot, D)?;
-                self.records.push(SolveRecord::from_stats(t, &stats));
+                if record {
+                    self.records.push(SolveRecord::from_stats(t, &stats));
+                }
             }
         }
         Ok(config)

@@ -4,6 +4,7 @@
 mod csv;
 mod matrix_market;
 mod plot;
+pub mod snapshot;
 
 pub use csv::{read_csv, write_csv, CsvTable};
 pub use matrix_market::{read_matrix_market, write_matrix_market};

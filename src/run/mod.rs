@@ -1,0 +1,5 @@
+//! Drivers that tie a scheme, an integrator, diagnostics and output together.
+
+pub mod shear;
+
+pub use shear::{run_shear, ShearConfig, ShearResult, ShearRun};

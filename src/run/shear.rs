@@ -1,0 +1,604 @@
+//! The paper's Cartesian shear test (Fig. 1): box [0, 1]^D periodic, rho = 1, P = 0,
+//! v = (0, sin 2 pi x[, 0]), m = 1/N, evolved by the standard and the mass-conserving schemes
+//! from the same start. With P = 0 the exact flow is steady; the summation density should stay
+//! at its initial value, and in the standard scheme it does not.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::diagnostics::{DensityError, SolveRecord, SolveSummary};
+use crate::error::{Error, Result};
+use crate::geometry::Domain;
+use crate::gradient::GradientKind;
+use crate::integrate::{Integrator, Method as IntegratorMethod};
+use crate::io::snapshot::{
+    read_snapshot, write_snapshot, BoxMeta, KernelMeta, Snapshot, SnapshotMeta,
+};
+use crate::io::{
+    create_dir, plot_density_error, plot_fig1, write_json, DensityErrorOptions, DensityErrorSeries,
+    Fig1Options, PanelData,
+};
+use crate::kernel::{Kernel, KernelKind};
+use crate::operator::{Form, Strategy};
+use crate::par::Par;
+use crate::problems::{
+    arrange, glass, shear_velocity, unit_box_particles, Arrangement, GlassOptions,
+};
+use crate::scheme::{Scheme, SchemeConfig, SchemeKind, VelocityMode};
+use crate::solver::VelocitySolverConfig;
+
+/// Everything the shear run uses. The defaults reproduce the paper: N = 4000 in 2D, a glass
+/// start, the Gaussian at h = 1/sqrt(N), midpoint RK2 with dt = 0.01 to t = 2.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ShearConfig {
+    /// Particle count.
+    pub n: usize,
+    /// Initial arrangement (`None`: a glass).
+    #[serde(serialize_with = "ser_arrangement")]
+    pub arrangement: Option<Arrangement>,
+    /// Seed of the arrangement.
+    pub seed: u64,
+    /// Kernel.
+    #[serde(serialize_with = "ser_display")]
+    pub kernel: KernelKind,
+    /// h over the mean spacing N^(-1/D).
+    pub h_factor: f64,
+    /// End time.
+    pub t_end: f64,
+    /// Time step (the largest, with a Courant number).
+    pub dt: f64,
+    /// Courant number C for dt = C h / max |xdot| (capped by `dt`); `None`: fixed dt.
+    pub courant: Option<f64>,
+    /// Integrator.
+    #[serde(serialize_with = "ser_display")]
+    pub integrator: IntegratorMethod,
+    /// Eq. (1) solver of the mass-conserving scheme.
+    #[serde(serialize_with = "ser_solver")]
+    pub solver: VelocitySolverConfig,
+    /// Prescribed or evolved fluid velocity.
+    #[serde(serialize_with = "ser_display")]
+    pub velocity: VelocityMode,
+    /// Gradient estimate of the evolved velocity.
+    #[serde(serialize_with = "ser_display")]
+    pub gradient: GradientKind,
+    /// The schemes to run, in order.
+    #[serde(serialize_with = "ser_schemes")]
+    pub schemes: Vec<SchemeKind>,
+    /// Interval of the density diagnostics.
+    pub diag_every: f64,
+    /// Times of snapshots (t = 0, 1, 2 and the end by default).
+    pub snapshot_times: Vec<f64>,
+    /// Time of the Fig. 1 panels.
+    pub figure_time: f64,
+    /// Output directory (`None`: nothing written).
+    pub out: Option<PathBuf>,
+    /// Restart one scheme from this snapshot CSV instead of the initial condition.
+    pub restart: Option<PathBuf>,
+    /// Glass relaxation options.
+    #[serde(skip)]
+    pub glass: GlassOptions,
+}
+
+fn ser_display<T: std::fmt::Display, S: serde::Serializer>(
+    t: &T,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(&t.to_string())
+}
+fn ser_arrangement<S: serde::Serializer>(
+    a: &Option<Arrangement>,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(a.map_or("glass", |a| a.name()))
+}
+fn ser_schemes<S: serde::Serializer>(
+    v: &[SchemeKind],
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    use serde::ser::SerializeSeq;
+    let mut seq = s.serialize_seq(Some(v.len()))?;
+    for k in v {
+        seq.serialize_element(k.name())?;
+    }
+    seq.end()
+}
+fn ser_solver<S: serde::Serializer>(
+    c: &VelocitySolverConfig,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    use serde::ser::SerializeMap;
+    let mut m = s.serialize_map(Some(5))?;
+    m.serialize_entry("method", c.method.name())?;
+    m.serialize_entry("precond", c.precond.name())?;
+    m.serialize_entry("strategy", c.strategy.name())?;
+    m.serialize_entry("tol", &c.options.rtol)?;
+    m.serialize_entry("max_iter", &c.options.max_iter)?;
+    m.end()
+}
+
+impl Default for ShearConfig {
+    fn default() -> Self {
+        ShearConfig {
+            n: 4000,
+            arrangement: None,
+            seed: 1,
+            kernel: KernelKind::Gaussian,
+            h_factor: 1.0,
+            t_end: 2.0,
+            dt: 0.01,
+            courant: None,
+            integrator: IntegratorMethod::Midpoint,
+            solver: VelocitySolverConfig {
+                precond: crate::precond::PrecondKind::Ic0,
+                ..Default::default()
+            },
+            velocity: VelocityMode::Prescribed,
+            gradient: GradientKind::Corrected,
+            schemes: SchemeKind::ALL.to_vec(),
+            diag_every: 0.05,
+            snapshot_times: vec![0.0, 1.0, 2.0],
+            figure_time: 1.0,
+            out: None,
+            restart: None,
+            glass: GlassOptions::default(),
+        }
+    }
+}
+
+impl ShearConfig {
+    /// Checks every option before any work is done.
+    pub fn validate(&self, dim: usize) -> Result<()> {
+        let pos = |name: &'static str, x: f64| {
+            if x.is_finite() && x > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::invalid(
+                    name,
+                    format!("{x} must be finite and positive"),
+                ))
+            }
+        };
+        if !(2..=3).contains(&dim) {
+            return Err(Error::invalid("dimension", format!("{dim} (2 or 3)")));
+        }
+        if self.n == 0 {
+            return Err(Error::Empty);
+        }
+        pos("t-end", self.t_end)?;
+        pos("dt", self.dt)?;
+        pos("h-factor", self.h_factor)?;
+        pos("diagnostics interval", self.diag_every)?;
+        if let Some(c) = self.courant {
+            pos("Courant number", c)?;
+        }
+        if self.schemes.is_empty() {
+            return Err(Error::invalid("schemes", "at least one"));
+        }
+        for &t in &self.snapshot_times {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(Error::invalid("snapshot time", format!("{t}")));
+            }
+        }
+        crate::solver::VelocitySolver::new(self.solver, Par::Seq)?;
+        if let Some(out) = &self.out {
+            create_dir(&out.join("snapshots"))?;
+            let probe = out.join(".write-test");
+            std::fs::write(&probe, b"").map_err(|e| Error::io(&probe, e))?;
+            let _ = std::fs::remove_file(&probe);
+        }
+        Ok(())
+    }
+}
+
+/// One scheme's run.
+#[derive(Clone, Debug, Serialize)]
+pub struct ShearRun {
+    /// The scheme.
+    #[serde(serialize_with = "ser_display")]
+    pub scheme: SchemeKind,
+    /// Density errors at every diagnostic time.
+    pub times: Vec<DensityError>,
+    /// Summary of the solves (mass-conserving only; zero for the standard scheme).
+    pub solves: SolveSummary,
+    /// Every solve of the time loop.
+    #[serde(skip)]
+    pub records: Vec<SolveRecord>,
+    /// Largest ||v - A xdot||_inf / ||v||_inf at the diagnostic times, by a fresh
+    /// matrix-free application of A (mass-conserving only).
+    pub output_residual_inf: f64,
+    /// max |xdot_x| / max |xdot| over the diagnostic times (zero to round-off).
+    pub max_xdot_x: f64,
+    /// Wall-clock seconds of the run.
+    pub seconds: f64,
+    /// Steps taken.
+    pub steps: usize,
+    /// Final positions (flat) and densities, and those at the figure time.
+    #[serde(skip)]
+    pub final_state: Option<Snapshot>,
+    #[serde(skip)]
+    figure: Option<(Vec<[f64; 2]>, Vec<f64>)>,
+}
+
+/// Result of [`run_shear`].
+#[derive(Clone, Debug, Serialize)]
+pub struct ShearResult {
+    /// One entry per scheme.
+    pub runs: Vec<ShearRun>,
+    /// The options used.
+    pub config: ShearConfig,
+    /// Quality of the initial arrangement: max |rho - 1| at t = 0.
+    pub initial_max_abs: f64,
+    /// Seconds spent making the initial condition.
+    pub setup_seconds: f64,
+}
+
+/// Progress of a run, for progress bars.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    /// The scheme running.
+    pub scheme: SchemeKind,
+    /// Time reached.
+    pub t: f64,
+    /// End time.
+    pub t_end: f64,
+}
+
+/// The snapshot file stem, e.g. `mass-conserving_t1.000`.
+pub fn snapshot_stem(scheme: SchemeKind, t: f64) -> String {
+    format!("{}_t{:.3}", scheme.name(), t)
+}
+
+/// The initial positions of the shear test.
+pub fn initial_positions<const D: usize>(cfg: &ShearConfig) -> Result<Vec<[f64; D]>> {
+    match cfg.arrangement {
+        Some(a) => arrange::<D>(a, cfg.n, cfg.seed),
+        None => Ok(glass::<D>(cfg.n, cfg.seed, cfg.kernel, cfg.h_factor, &cfg.glass)?.0),
+    }
+}
+
+/// Runs the shear test for every scheme of `cfg`, writing snapshots, `summary.json` and the
+/// figures when `cfg.out` is set. Errors before any work for bad options; a failure mid-run
+/// is [`Error::RunStopped`] with the time, the step and the cause, and keeps what was written.
+pub fn run_shear<const D: usize>(
+    cfg: &ShearConfig,
+    par: Par,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<ShearResult> {
+    cfg.validate(D)?;
+    let setup = Instant::now();
+    let kernel = Kernel::new(cfg.kernel, D)?;
+    let domain = Domain::<D>::periodic_unit();
+    // The start: a snapshot, or the initial condition.
+    let restart = cfg.restart.as_deref().map(read_snapshot).transpose()?;
+    let (x0, masses, h, t0, step0, xdot0, schemes) = match &restart {
+        Some(s) => {
+            if s.meta.dimension != D {
+                return Err(Error::invalid(
+                    "restart",
+                    format!("snapshot is {}-dimensional", s.meta.dimension),
+                ));
+            }
+            let kind: SchemeKind = s.meta.scheme.parse()?;
+            (
+                s.positions.clone(),
+                s.masses.clone(),
+                s.h.clone(),
+                s.meta.time,
+                s.meta.step,
+                Some(s.xdot.clone()),
+                vec![kind],
+            )
+        }
+        None => {
+            let pos = initial_positions::<D>(cfg)?;
+            let p = unit_box_particles(pos, cfg.h_factor)?;
+            let x: Vec<f64> = p.positions().iter().flatten().copied().collect();
+            (
+                x,
+                p.masses().to_vec(),
+                p.h().to_vec(),
+                0.0,
+                0,
+                None,
+                cfg.schemes.clone(),
+            )
+        }
+    };
+    let setup_seconds = setup.elapsed().as_secs_f64();
+    let field: crate::scheme::VelocityField<D> =
+        Arc::new(|x: &[f64; D], _t: f64| shear_velocity(x));
+    let mut runs = Vec::new();
+    let mut initial_max_abs = f64::NAN;
+    for &kind in &schemes {
+        let scheme_cfg = SchemeConfig {
+            kind,
+            velocity: cfg.velocity,
+            gradient: cfg.gradient,
+            solver: cfg.solver,
+        };
+        let mut scheme = Scheme::new(
+            scheme_cfg,
+            domain,
+            kernel,
+            masses.clone(),
+            h.clone(),
+            Some(field.clone()),
+            par,
+        )?;
+        let mut x = x0.clone();
+        let mut v: Vec<f64> = match &restart {
+            Some(s) => s.v.clone(),
+            None => x
+                .chunks_exact(D)
+                .flat_map(|c| shear_velocity::<D>(&std::array::from_fn(|k| c[k])))
+                .collect(),
+        };
+        if let Some(xd) = &xdot0 {
+            scheme.set_particle_velocity(xd)?;
+        } else {
+            scheme.set_particle_velocity(&v)?;
+        }
+        let run = time_loop(cfg, &mut scheme, kind, &mut x, &mut v, t0, step0, progress)?;
+        if let Some(first) = run.times.first() {
+            if first.t == 0.0 && initial_max_abs.is_nan() {
+                initial_max_abs = first.max_abs;
+            }
+        }
+        runs.push(run);
+    }
+    let result = ShearResult {
+        runs,
+        config: cfg.clone(),
+        initial_max_abs,
+        setup_seconds,
+    };
+    if let Some(out) = &cfg.out {
+        write_outputs(out, &result)?;
+    }
+    Ok(result)
+}
+
+/// The diagnostic and snapshot times after `t` up to `t_end`, merged.
+fn next_output(cfg: &ShearConfig, t: f64) -> f64 {
+    let eps = 1e-9 * cfg.dt;
+    let k = ((t + eps) / cfg.diag_every).floor() + 1.0;
+    let mut next = (k * cfg.diag_every).min(cfg.t_end);
+    for &s in &cfg.snapshot_times {
+        if s > t + eps && s < next {
+            next = s;
+        }
+    }
+    next
+}
+
+fn is_snapshot_time(cfg: &ShearConfig, t: f64) -> bool {
+    let eps = 1e-9 * cfg.dt;
+    cfg.snapshot_times.iter().any(|&s| (s - t).abs() <= eps) || (t - cfg.t_end).abs() <= eps
+}
+
+#[allow(clippy::too_many_arguments)]
+fn time_loop<const D: usize>(
+    cfg: &ShearConfig,
+    scheme: &mut Scheme<D>,
+    kind: SchemeKind,
+    x: &mut [f64],
+    v: &mut [f64],
+    t0: f64,
+    step0: usize,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<ShearRun> {
+    let start = Instant::now();
+    let mut integrator = Integrator::new(cfg.integrator, x.len(), v.len());
+    let mut run = ShearRun {
+        scheme: kind,
+        times: Vec::new(),
+        solves: SolveSummary::default(),
+        records: Vec::new(),
+        output_residual_inf: 0.0,
+        max_xdot_x: 0.0,
+        seconds: 0.0,
+        steps: 0,
+        final_state: None,
+        figure: None,
+    };
+    let (mut t, mut step) = (t0, step0);
+    let stopped = |t: f64, step: usize, e: Error| Error::RunStopped {
+        scheme: kind.name().into(),
+        t,
+        step,
+        source: Box::new(e),
+    };
+    let eps = 1e-9 * cfg.dt;
+    loop {
+        // Output at this time: diagnostics, snapshot, figure data.
+        let snap = output(cfg, scheme, kind, x, v, t, step).map_err(|e| stopped(t, step, e))?;
+        run.times.push(DensityError::of(t, &snap.rho, 1.0));
+        run.output_residual_inf = run.output_residual_inf.max(snap.meta.true_residual_inf);
+        let xmax = snap.xdot.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        let xx = snap
+            .xdot
+            .iter()
+            .step_by(D)
+            .fold(0.0f64, |a, b| a.max(b.abs()));
+        if xmax > 0.0 {
+            run.max_xdot_x = run.max_xdot_x.max(xx / xmax);
+        }
+        if (t - cfg.figure_time).abs() <= eps {
+            let pos = snap
+                .positions
+                .chunks_exact(D)
+                .map(|c| [c[0], c[1]])
+                .collect();
+            run.figure = Some((pos, snap.rho.clone()));
+        }
+        if let Some(out) = &cfg.out {
+            if is_snapshot_time(cfg, t) {
+                let csv = out
+                    .join("snapshots")
+                    .join(format!("{}.csv", snapshot_stem(kind, t)));
+                write_snapshot(&csv, &snap)?;
+            }
+        }
+        progress(Progress {
+            scheme: kind,
+            t,
+            t_end: cfg.t_end,
+        });
+        let done = t >= cfg.t_end - eps;
+        if done {
+            run.final_state = Some(snap);
+            break;
+        }
+        // Steps up to the next output time, landing on it exactly.
+        let target = next_output(cfg, t);
+        while t < target - eps {
+            let mut dt = cfg.dt;
+            if let Some(c) = cfg.courant {
+                let hmin = scheme_h_min(scheme, x);
+                dt = crate::integrate::cfl_dt(c, hmin, scheme.particle_velocity(), D, cfg.dt)?;
+            }
+            let land = t + dt >= target - eps;
+            if land {
+                dt = target - t;
+            }
+            integrator
+                .step(scheme, t, dt, x, v)
+                .map_err(|e| stopped(t, step, e))?;
+            step += 1;
+            run.steps += 1;
+            t = if land { target } else { t + dt };
+        }
+    }
+    run.records = scheme.records().to_vec();
+    run.solves = SolveSummary::of(&run.records);
+    run.seconds = start.elapsed().as_secs_f64();
+    Ok(run)
+}
+
+fn scheme_h_min<const D: usize>(_scheme: &Scheme<D>, _x: &[f64]) -> f64 {
+    // Constant h in the shear test: the first particle's is every particle's.
+    _scheme
+        .smoothing_lengths()
+        .iter()
+        .copied()
+        .fold(f64::MAX, f64::min)
+}
+
+/// Evaluates the scheme at the output time (for the mass-conserving scheme a solve, warm
+/// started from the last one: it is the first stage of the next step, which then starts at the
+/// solution) and packs the state with a fresh residual check.
+fn output<const D: usize>(
+    cfg: &ShearConfig,
+    scheme: &mut Scheme<D>,
+    kind: SchemeKind,
+    x: &[f64],
+    v: &[f64],
+    t: f64,
+    step: usize,
+) -> Result<Snapshot> {
+    let config = scheme.evaluate_unrecorded(t, x, v)?;
+    let fluid = scheme.fluid_velocity().to_vec();
+    let xdot = scheme.particle_velocity().to_vec();
+    let mut check = 0.0;
+    if kind == SchemeKind::MassConserving {
+        let mut ax = vec![0.0; xdot.len()];
+        config
+            .operator(Strategy::OnTheFly, Form::Average)
+            .apply(&xdot, &mut ax, D);
+        let num = ax
+            .iter()
+            .zip(&fluid)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let den = fluid.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        check = if den > 0.0 { num / den } else { num };
+    }
+    let s = &cfg.solver;
+    Ok(Snapshot {
+        meta: SnapshotMeta {
+            dimension: D,
+            domain: BoxMeta {
+                lengths: config.domain().lengths().to_vec(),
+                periodic: config.domain().periodic().to_vec(),
+            },
+            kernel: KernelMeta {
+                name: config.kernel().name().into(),
+                support_over_h: config.kernel().support_over_h(),
+            },
+            h: config.particles().h_max(),
+            n: config.len(),
+            time: t,
+            step,
+            scheme: kind.name().into(),
+            integrator: cfg.integrator.name().into(),
+            dt: cfg.dt,
+            solver: s.method.name().into(),
+            precond: s.precond.name().into(),
+            tol: s.options.rtol,
+            true_residual_inf: check,
+        },
+        positions: config
+            .particles()
+            .positions()
+            .iter()
+            .flatten()
+            .copied()
+            .collect(),
+        masses: config.particles().masses().to_vec(),
+        h: config.particles().h().to_vec(),
+        rho: config.density().to_vec(),
+        v: match cfg.velocity {
+            VelocityMode::Prescribed => fluid,
+            VelocityMode::Evolved => v.to_vec(),
+        },
+        xdot,
+    })
+}
+
+fn write_outputs(out: &Path, r: &ShearResult) -> Result<()> {
+    write_json(&out.join("summary.json"), r)?;
+    let series: Vec<DensityErrorSeries> = r
+        .runs
+        .iter()
+        .map(|run| DensityErrorSeries {
+            label: format!("{} SPH", run.scheme.name()),
+            max_abs: run.times.iter().map(|e| (e.t, e.max_abs)).collect(),
+            mean_abs: run.times.iter().map(|e| (e.t, e.mean_abs)).collect(),
+        })
+        .collect();
+    plot_density_error(
+        &out.join("density_error.png"),
+        &series,
+        &DensityErrorOptions::default(),
+    )?;
+    let panels: Vec<(&ShearRun, &(Vec<[f64; 2]>, Vec<f64>))> = r
+        .runs
+        .iter()
+        .filter_map(|run| run.figure.as_ref().map(|f| (run, f)))
+        .collect();
+    if let [a, b] = panels.as_slice() {
+        let ta = format!("{} SPH", a.0.scheme.name());
+        let tb = format!("{} SPH", b.0.scheme.name());
+        plot_fig1(
+            &out.join("fig1.png"),
+            &PanelData {
+                title: &ta,
+                positions: &a.1 .0,
+                values: &a.1 .1,
+            },
+            &PanelData {
+                title: &tb,
+                positions: &b.1 .0,
+                values: &b.1 .1,
+            },
+            &Fig1Options {
+                time: Some(r.config.figure_time),
+                ..Default::default()
+            },
+        )?;
+    }
+    Ok(())
+}
