@@ -1,22 +1,28 @@
 //! A glass: a relaxed, disordered particle arrangement of nearly uniform summation density.
 //!
 //! Uniform random points in the periodic unit box (or a jittered lattice, one uniform point per
-//! cell) are relaxed by overdamped SPH pressure forces with P proportional to rho: each
-//! iteration moves particle i by
+//! cell) are relaxed by overdamped SPH pressure forces with P = rho: each iteration moves
+//! particle i by
 //!
 //! ```text
-//!     u_i <- beta u_i + alpha h^2 2 sum_j m_j (-grad_i W_ij),
-//!     x_i <- x_i + u_i,   |u_i| limited to `max_step` mean spacings,
+//!     F_i = -2 sum_j m_j grad_i W_ij        (P = rho, with rho ~ 1 in the weight 1/rho_i + 1/rho_j)
+//!     u_i <- beta u_i + (alpha / s) h^2 F_i,
+//!     x_i <- x_i + u_i,                      |u_i| limited to `max_step` mean spacings,
 //! ```
 //!
-//! the SPH pressure force of P = rho (with rho ~ 1 in its pair weight 1/rho_i + 1/rho_j), which
-//! pushes particles down the density gradient (beta is a heavy-ball momentum that speeds
-//! up the slow, long-wavelength modes). The configuration (tree, lists, density) is rebuilt
-//! every iteration. Every per-particle sum runs over its sorted neighbour row, so the result is
-//! bit-identical for a seed whatever the number of rayon threads.
+//! which pushes particles down the density gradient: F is minus the gradient of the energy
+//! sum_i m rho_i, whose minimum is uniform density. beta is a heavy-ball momentum that speeds
+//! up the slow long-wavelength modes; s is the kernel's largest curvature relative to the
+//! Gaussian's at h = Delta, so one step parameter is stable for every kernel and h.
+//!
+//! The relaxation loop finds pairs with its own cell-linked list (rebuilt every iteration, about
+//! ten times cheaper than the kd-tree [`Configuration`]); the final quality is measured with a
+//! [`Configuration`]. Every per-particle sum runs in a fixed order (cells, then indices), so the
+//! result is bit-identical for a seed whatever the number of rayon threads.
 //!
 //! The random start makes the result disordered: relaxation moves particles by a fraction of
-//! the spacing and does not crystallise (check with the structure factor, as the tests do).
+//! the spacing and does not crystallise (the tests check the structure factor: its largest
+//! value is about 36 for N = 4000, where a lattice gives N).
 
 use crate::configuration::Configuration;
 use crate::error::{Error, Result};
