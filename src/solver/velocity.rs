@@ -236,8 +236,10 @@ impl VelocitySolver {
             if !retry {
                 break;
             }
-            // Aim below the tolerance by the factor the worse norm missed it by, and a margin.
-            opts.rtol = (opts.rtol * 0.5 * tol / worst).max(f64::EPSILON);
+            // Shrink the monitored 2-norm by the factor the worse norm missed the tolerance
+            // by, with a margin (from the 2-norm reached, not the old target: a warm start can
+            // meet the 2-norm target with zero iterations and still miss in the max norm).
+            opts.rtol = (stats.true_residual.min(opts.rtol) * 0.5 * tol / worst).max(f64::EPSILON);
             opts.max_iter = self.cfg.options.max_iter - stats.iterations;
             total = result.ok();
         }

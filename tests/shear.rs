@@ -1,0 +1,366 @@
+//! The shear-flow issue's required properties: the paper's effect from a glass, nothing from
+//! an aligned lattice, every solve reproducing v, evolved against prescribed velocity,
+//! bit-exact restarts and thread counts, and clear errors.
+
+use std::path::PathBuf;
+
+use lmc_sph::error::Error;
+use lmc_sph::integrate::Method as Integrator;
+use lmc_sph::io::snapshot::read_snapshot;
+use lmc_sph::prelude::*;
+use lmc_sph::problems::Arrangement;
+use lmc_sph::run::shear::snapshot_stem;
+use lmc_sph::run::{run_shear, ShearConfig, ShearResult};
+use lmc_sph::scheme::{SchemeKind, VelocityMode};
+use lmc_sph::solver::{SolverOptions, StopReason};
+
+fn tmp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("lmc-sph-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn at(r: &ShearResult, scheme: SchemeKind, t: f64) -> lmc_sph::diagnostics::DensityError {
+    let run = r.runs.iter().find(|run| run.scheme == scheme).unwrap();
+    *run.times.iter().find(|e| (e.t - t).abs() < 1e-9).unwrap()
+}
+
+/// From a glass (the paper's setup, N = 4000, Gaussian h = 1/sqrt(N)): at t = 1 the standard
+/// scheme's density error is several times the mass-conserving one's, at t = 2 it is of order
+/// one; every solve of the run reproduces v to the tolerance, and xdot_x = 0.
+#[test]
+fn glass_start_shows_the_papers_effect_and_every_solve_reproduces_v() {
+    let cfg = ShearConfig {
+        dt: 0.02,
+        diag_every: 0.25,
+        ..Default::default()
+    };
+    let r = run_shear::<2>(&cfg, Par::Rayon, &mut |_| {}).unwrap();
+    let (s1, m1) = (
+        at(&r, SchemeKind::Standard, 1.0),
+        at(&r, SchemeKind::MassConserving, 1.0),
+    );
+    let s2 = at(&r, SchemeKind::Standard, 2.0);
+    eprintln!("t=1 standard {s1:?}\nt=1 mass-conserving {m1:?}\nt=2 standard {s2:?}");
+    // The glass starts within 1% of rho = 1.
+    assert!(r.initial_max_abs < 0.02, "initial {}", r.initial_max_abs);
+    assert!(
+        s1.max_abs >= 3.0 * m1.max_abs,
+        "max: {} vs {}",
+        s1.max_abs,
+        m1.max_abs
+    );
+    assert!(
+        s1.mean_abs >= 3.0 * m1.mean_abs,
+        "mean: {} vs {}",
+        s1.mean_abs,
+        m1.mean_abs
+    );
+    assert!(
+        (0.5..5.0).contains(&s2.max_abs),
+        "standard at t = 2: {}",
+        s2.max_abs
+    );
+    let mc = r
+        .runs
+        .iter()
+        .find(|run| run.scheme == SchemeKind::MassConserving)
+        .unwrap();
+    let tol = cfg.solver.options.rtol;
+    assert_eq!(
+        mc.solves.count,
+        2 * mc.steps,
+        "midpoint: two solves per step"
+    );
+    assert!(mc
+        .records
+        .iter()
+        .all(|s| s.true_residual_inf <= tol && s.true_residual <= tol));
+    assert!(mc.solves.max_true_residual <= tol);
+    // Checked again at the output times by the on-the-fly operator, a different strategy:
+    // agreement to the tolerance plus round-off.
+    assert!(
+        mc.output_residual_inf <= tol * (1.0 + 1e-3),
+        "{}",
+        mc.output_residual_inf
+    );
+    // v_x = 0 and A is linear: xdot_x = 0 exactly (the column's right-hand side vanishes).
+    assert_eq!(mc.max_xdot_x, 0.0);
+}
+
+/// On the lattice aligned with the flow (80 x 50), columns slide rigidly and both schemes keep
+/// the density at its initial error: a lattice start shows nothing.
+#[test]
+fn aligned_lattice_keeps_the_density_in_both_schemes() {
+    let cfg = ShearConfig {
+        arrangement: Some(Arrangement::Lattice),
+        t_end: 1.0,
+        dt: 0.02,
+        diag_every: 0.25,
+        snapshot_times: vec![],
+        ..Default::default()
+    };
+    let r = run_shear::<2>(&cfg, Par::Rayon, &mut |_| {}).unwrap();
+    for scheme in SchemeKind::ALL {
+        let e0 = at(&r, scheme, 0.0).max_abs;
+        let e1 = at(&r, scheme, 1.0).max_abs;
+        eprintln!("{scheme}: {e0:e} -> {e1:e}");
+        // Sliding columns of spacing 1/50 with h = 1/sqrt(4000) change the density by the
+        // column-offset dependence of the lattice sum, far below the glass case's order one.
+        assert!(e1 < 0.05, "{scheme}: max |rho - 1| = {e1}");
+    }
+}
+
+/// The correction term of the evolved velocity vanishes analytically here (xdot - v is along
+/// y, v depends on x only), so evolved and prescribed runs differ only by the SPH gradient's
+/// discretisation error.
+#[test]
+fn evolved_and_prescribed_velocity_agree() {
+    let base = ShearConfig {
+        n: 1600,
+        t_end: 1.0,
+        dt: 0.02,
+        diag_every: 0.5,
+        snapshot_times: vec![],
+        schemes: vec![SchemeKind::MassConserving],
+        ..Default::default()
+    };
+    let p = run_shear::<2>(&base, Par::Rayon, &mut |_| {}).unwrap();
+    let e = run_shear::<2>(
+        &ShearConfig {
+            velocity: VelocityMode::Evolved,
+            ..base.clone()
+        },
+        Par::Rayon,
+        &mut |_| {},
+    )
+    .unwrap();
+    let (a, b) = (
+        at(&p, SchemeKind::MassConserving, 1.0),
+        at(&e, SchemeKind::MassConserving, 1.0),
+    );
+    // How far the evolved fluid velocity drifted from the exact steady field at the particles.
+    let fin = e.runs[0].final_state.as_ref().unwrap();
+    let drift = fin
+        .positions
+        .chunks_exact(2)
+        .zip(fin.v.chunks_exact(2))
+        .map(|(x, v)| {
+            let exact = lmc_sph::problems::shear_velocity(&[x[0], x[1]]);
+            (v[0] - exact[0]).abs().max((v[1] - exact[1]).abs())
+        })
+        .fold(0.0, f64::max);
+    eprintln!("prescribed {a:?}\nevolved {b:?}\nmax |v - v_exact| at t = 1: {drift:e}");
+    // The gradient's error moves v by a few 1e-3 (drift) and so the particles: the mean and
+    // RMS errors agree within a few per cent; the max, one particle's value, is noisier.
+    assert!(drift < 0.05, "evolved velocity drifted by {drift}");
+    assert!(
+        (a.mean_abs - b.mean_abs).abs() <= 0.05 * a.mean_abs,
+        "{a:?} {b:?}"
+    );
+    assert!((a.rms - b.rms).abs() <= 0.05 * a.rms, "{a:?} {b:?}");
+    assert!(
+        (a.max_abs - b.max_abs).abs() <= 0.5 * a.max_abs,
+        "{a:?} {b:?}"
+    );
+}
+
+fn small(dir: &std::path::Path) -> ShearConfig {
+    ShearConfig {
+        n: 600,
+        t_end: 0.2,
+        dt: 0.01,
+        diag_every: 0.05,
+        snapshot_times: vec![0.0, 0.1],
+        integrator: Integrator::Rk4,
+        solver: lmc_sph::solver::VelocitySolverConfig {
+            precond: lmc_sph::precond::PrecondKind::BlockJacobi,
+            ..ShearConfig::default().solver
+        },
+        out: Some(dir.to_path_buf()),
+        ..Default::default()
+    }
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// A run restarted from its own snapshot at t = 0.1 ends bit-identical to the uninterrupted
+/// run; the same seed gives bit-identical output on 1 and 2 threads; the snapshot round-trips.
+#[test]
+fn restart_and_thread_count_are_bit_exact() {
+    let dir = tmp_dir("restart");
+    let cfg = small(&dir);
+    let full = run_shear::<2>(&cfg, Par::Rayon, &mut |_| {}).unwrap();
+    for scheme in SchemeKind::ALL {
+        let snap = dir
+            .join("snapshots")
+            .join(format!("{}.csv", snapshot_stem(scheme, 0.1)));
+        let s = read_snapshot(&snap).unwrap();
+        assert_eq!(s.meta.time, 0.1);
+        assert_eq!(s.meta.scheme, scheme.name());
+        let rdir = tmp_dir(&format!("restarted-{scheme}"));
+        let restarted = run_shear::<2>(
+            &ShearConfig {
+                restart: Some(snap),
+                out: Some(rdir.clone()),
+                ..cfg.clone()
+            },
+            Par::Rayon,
+            &mut |_| {},
+        )
+        .unwrap();
+        let a = full.runs.iter().find(|r| r.scheme == scheme).unwrap();
+        let b = &restarted.runs[0];
+        let (fa, fb) = (
+            a.final_state.as_ref().unwrap(),
+            b.final_state.as_ref().unwrap(),
+        );
+        assert_eq!(fa.meta.time, fb.meta.time);
+        assert_eq!(
+            bits(&fa.positions),
+            bits(&fb.positions),
+            "{scheme}: positions"
+        );
+        assert_eq!(bits(&fa.v), bits(&fb.v), "{scheme}: velocities");
+        assert_eq!(bits(&fa.rho), bits(&fb.rho), "{scheme}: densities");
+        // The final snapshot files are identical byte for byte.
+        let name = format!("{}.csv", snapshot_stem(scheme, 0.2));
+        let f1 = std::fs::read(dir.join("snapshots").join(&name)).unwrap();
+        let f2 = std::fs::read(rdir.join("snapshots").join(&name)).unwrap();
+        assert!(f1 == f2, "{scheme}: final snapshots differ");
+        // The written snapshot reads back to the in-memory state.
+        let back = read_snapshot(&dir.join("snapshots").join(&name)).unwrap();
+        assert_eq!(bits(&back.positions), bits(&fa.positions));
+        assert_eq!(bits(&back.xdot), bits(&fa.xdot));
+        let _ = std::fs::remove_dir_all(&rdir);
+    }
+    // 1 and 2 threads.
+    let threads = |k: usize| {
+        let d = tmp_dir(&format!("threads{k}"));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(k)
+            .build()
+            .unwrap();
+        let r = pool.install(|| run_shear::<2>(&small(&d), Par::Rayon, &mut |_| {}).unwrap());
+        let _ = std::fs::remove_dir_all(&d);
+        r.runs
+            .iter()
+            .map(|run| bits(&run.final_state.as_ref().unwrap().positions))
+            .collect::<Vec<_>>()
+    };
+    assert!(threads(1) == threads(2), "1 and 2 threads differ");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_options_fail_before_any_work() {
+    let good = ShearConfig {
+        n: 400,
+        t_end: 0.1,
+        ..Default::default()
+    };
+    let bad = [
+        ShearConfig {
+            t_end: 0.0,
+            ..good.clone()
+        },
+        ShearConfig {
+            t_end: -1.0,
+            ..good.clone()
+        },
+        ShearConfig {
+            dt: 0.0,
+            ..good.clone()
+        },
+        ShearConfig {
+            dt: f64::NAN,
+            ..good.clone()
+        },
+        ShearConfig {
+            h_factor: -1.0,
+            ..good.clone()
+        },
+        ShearConfig {
+            n: 0,
+            ..good.clone()
+        },
+        ShearConfig {
+            solver: lmc_sph::solver::VelocitySolverConfig {
+                options: SolverOptions {
+                    rtol: -1.0,
+                    ..Default::default()
+                },
+                ..Default::default()
+            },
+            ..good.clone()
+        },
+        // An output directory below a regular file cannot be created.
+        ShearConfig {
+            out: Some(PathBuf::from("/proc/self/status/out")),
+            ..good.clone()
+        },
+    ];
+    for cfg in bad {
+        let t = std::time::Instant::now();
+        let r = run_shear::<2>(&cfg, Par::Rayon, &mut |_| panic!("no work may start"));
+        assert!(r.is_err(), "{cfg:?}");
+        assert!(t.elapsed().as_secs_f64() < 1.0);
+    }
+    assert!(run_shear::<1>(&good, Par::Rayon, &mut |_| {}).is_err());
+    assert!("rk5".parse::<Integrator>().is_err());
+    assert!("glassy".parse::<Arrangement>().is_err());
+}
+
+/// A solver failure mid-run stops the run with the time, the step and the solver's reason,
+/// and keeps the snapshots already written. On the aligned 50 x 80 lattice sin 2 pi x is an
+/// eigenvector of A at t = 0 (one iteration suffices), once the columns have slid it is not: a
+/// cap of one iteration passes the t = 0 output and fails within the first step.
+#[test]
+fn solver_failure_mid_run_is_reported_with_time_and_step() {
+    let dir = tmp_dir("failure");
+    let cfg = ShearConfig {
+        arrangement: Some(Arrangement::Lattice),
+        t_end: 1.0,
+        dt: 0.05,
+        snapshot_times: vec![0.0],
+        schemes: vec![SchemeKind::MassConserving],
+        solver: lmc_sph::solver::VelocitySolverConfig {
+            precond: lmc_sph::precond::PrecondKind::None,
+            options: SolverOptions {
+                max_iter: 1,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+        out: Some(dir.clone()),
+        ..Default::default()
+    };
+    match run_shear::<2>(&cfg, Par::Rayon, &mut |_| {}) {
+        Err(Error::RunStopped {
+            scheme,
+            t,
+            step,
+            source,
+        }) => {
+            assert_eq!(scheme, "mass-conserving");
+            assert!(t >= 0.0 && t < 1.0);
+            eprintln!("stopped at t = {t}, step {step}: {source}");
+            match *source {
+                Error::Solver { reason, ref stats } => {
+                    assert_eq!(reason, StopReason::MaxIterations);
+                    assert_eq!(stats.iterations, 1);
+                }
+                other => panic!("expected a solver failure, got {other}"),
+            }
+            let snap = dir.join("snapshots").join(format!(
+                "{}.csv",
+                snapshot_stem(SchemeKind::MassConserving, 0.0)
+            ));
+            assert!(snap.exists(), "the t = 0 snapshot must survive the failure");
+        }
+        other => panic!("expected RunStopped, got {other:?}"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
