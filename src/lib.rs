@@ -17,6 +17,10 @@
 //! [`operator`] -> [`precond`] -> [`solver`] -> [`scheme`] -> [`integrate`] -> [`problems`] ->
 //! [`diagnostics`] -> [`run`] -> [`io`].
 #![warn(missing_docs)]
+// Numerical kernels index several arrays in lock step; an index loop says so most plainly.
+#![allow(clippy::needless_range_loop)]
+// `!(x > 0.0)` is deliberate wherever a NaN must fail the test too.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod configuration;
 pub mod diagnostics;

@@ -345,7 +345,7 @@ fn solver_failure_mid_run_is_reported_with_time_and_step() {
             source,
         }) => {
             assert_eq!(scheme, "mass-conserving");
-            assert!(t >= 0.0 && t < 1.0);
+            assert!((0.0..1.0).contains(&t));
             eprintln!("stopped at t = {t}, step {step}: {source}");
             match *source {
                 Error::Solver { reason, ref stats } => {

@@ -7,6 +7,8 @@ use sprs::CsMat;
 use super::Preconditioner;
 use crate::error::{Error, Result};
 
+// Both factorisations are large heap-backed structures; the size gap is in their headers.
+#[allow(clippy::large_enum_variant)]
 enum Factor {
     Cholesky(Llt<usize, f64>),
     Lu(Lu<usize, f64>),

@@ -74,16 +74,16 @@ pub fn lattice_dims(n: usize, d: usize) -> Result<Vec<usize>> {
         1 => consider(vec![n]),
         2 => (1..=n)
             .take_while(|a| a * a <= n)
-            .filter(|a| n % a == 0)
+            .filter(|&a| n.is_multiple_of(a))
             .for_each(|a| consider(vec![a, n / a])),
         3 => {
             for a in (1..=n).take_while(|a| a * a * a <= n) {
-                if n % a != 0 {
+                if !n.is_multiple_of(a) {
                     continue;
                 }
                 let m = n / a;
                 for b in (a..=m).take_while(|b| b * b <= m) {
-                    if m % b == 0 {
+                    if m.is_multiple_of(b) {
                         consider(vec![a, b, m / b]);
                     }
                 }
@@ -109,7 +109,7 @@ pub fn lattice_dims(n: usize, d: usize) -> Result<Vec<usize>> {
 fn hex_dims(n: usize) -> Result<(usize, usize)> {
     let target = 2.0 / 3f64.sqrt();
     let best = (1..=n)
-        .filter(|&ny| n % ny == 0 && ny % 2 == 0)
+        .filter(|&ny| n.is_multiple_of(ny) && ny.is_multiple_of(2))
         .map(|ny| (n / ny, ny))
         .filter(|&(nx, ny)| {
             let a = nx.max(ny) as f64 / nx.min(ny) as f64;

@@ -219,8 +219,11 @@ pub struct ShearRun {
     #[serde(skip)]
     pub final_state: Option<Snapshot>,
     #[serde(skip)]
-    figure: Option<(Vec<[f64; 2]>, Vec<f64>)>,
+    figure: Option<FigureData>,
 }
+
+/// Positions (x, y) and densities for a Fig. 1 panel.
+type FigureData = (Vec<[f64; 2]>, Vec<f64>);
 
 /// Result of [`run_shear`].
 #[derive(Clone, Debug, Serialize)]
@@ -574,7 +577,7 @@ fn write_outputs(out: &Path, r: &ShearResult) -> Result<()> {
         &series,
         &DensityErrorOptions::default(),
     )?;
-    let panels: Vec<(&ShearRun, &(Vec<[f64; 2]>, Vec<f64>))> = r
+    let panels: Vec<(&ShearRun, &FigureData)> = r
         .runs
         .iter()
         .filter_map(|run| run.figure.as_ref().map(|f| (run, f)))

@@ -98,11 +98,8 @@ pub fn bicgstab(
             // s = r - alpha v
             for_each(par, s, k, |i, c, e| *e = r[i] - alpha[c] * v[i]);
             red.norm(s, w, &mut d2);
-            // Columns converged at the half step take x += alpha phat and stop.
-            for c in 0..k {
-                coef[c] = alpha[c];
-            }
-            axpy(par, &coef, phat, x, k);
+            // x += alpha phat; columns converged at this half step stop here.
+            axpy(par, &alpha, phat, x, k);
             for c in 0..k {
                 half[c] = t.active[c] && d2[c] <= t.target[c];
             }

@@ -32,6 +32,7 @@ pub(crate) struct Tracker<'s, 'm> {
 
 impl<'s, 'm> Tracker<'s, 'm> {
     /// Checks the input, zeroes the columns with b = 0 and fixes the targets.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         solver: &str,
         pc: &dyn Preconditioner,
