@@ -1,1 +1,73 @@
-fn main() {}
+//! `lmc-sph`: the command line of the lmc-sph library.
+//!
+//! One file per subcommand; this file only parses the arguments, dispatches on the dimension
+//! and turns errors into messages and exit codes (2 for bad input, 1 for a solver failure).
+//! There is no physics here: every number comes from the library.
+
+mod config;
+mod operator;
+mod solve;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use lmc_sph::error::Error;
+
+/// Smoothed particle hydrodynamics with local mass conservation (Imaeda & Inutsuka): the
+/// Eq. (1) averaging operator A xdot = v and its solvers.
+#[derive(Debug, Parser)]
+#[command(name = "lmc-sph", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Build a particle configuration and report on the Eq. (1) operator (neighbours, row
+    /// sums, symmetry, timings); optionally export it (particles, metadata, A and S in Matrix
+    /// Market form).
+    Operator(operator::OperatorArgs),
+    /// Solve A xdot = v for a shear or random field with one solver / preconditioner pair, or
+    /// every applicable pair (--all), and report iterations, timings and true residuals.
+    Solve(solve::SolveArgs),
+}
+
+/// How a subcommand failed: the error and whether it was the input's fault.
+#[derive(Debug)]
+pub enum Failure {
+    /// The input was invalid (exit code 2).
+    Input(Error),
+    /// A solver did not reach its tolerance (exit code 1).
+    Solver(Error),
+}
+
+impl From<Error> for Failure {
+    /// Library errors are classified by kind: a solver stop or a failed factorisation is a
+    /// solver failure, everything else (names, parameters, files, the box) is bad input.
+    fn from(e: Error) -> Self {
+        match e {
+            Error::Solver { .. } | Error::Factorisation(_) => Failure::Solver(e),
+            e => Failure::Input(e),
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Operator(args) => operator::run(&args),
+        Command::Solve(args) => solve::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Solver(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

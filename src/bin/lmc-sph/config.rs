@@ -1,0 +1,181 @@
+//! The configuration flags shared by every subcommand, and building a [`Configuration`] from
+//! them (generic over the dimension).
+
+use std::path::Path;
+use std::str::FromStr;
+use std::time::Instant;
+
+use clap::Args;
+use lmc_sph::io::{create_dir, write_csv, write_json, CsvTable};
+use lmc_sph::prelude::*;
+use lmc_sph::problems::{arrange, shear_map, unit_box_particles, Arrangement};
+use serde_json::json;
+
+/// Flags that describe a particle configuration in the periodic unit box.
+#[derive(Debug, Clone, Args)]
+pub struct ConfigArgs {
+    /// Spatial dimension.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub dim: u8,
+    /// Number of particles (a lattice needs a factorisation with aspect <= 2).
+    #[arg(long, default_value_t = 4000, value_parser = parse_count)]
+    pub n: usize,
+    /// Particle arrangement: lattice, hex (2D), random, perturbed.
+    #[arg(long, default_value = "perturbed", value_parser = parse_arrangement)]
+    pub arrangement: Arrangement,
+    /// Seed of every random choice (arrangement, random field).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Kernel: gaussian, cubic-spline, quintic-spline, wendland-c2, wendland-c4, wendland-c6.
+    #[arg(long, default_value = "gaussian", value_parser = parse_kernel)]
+    pub kernel: KernelKind,
+    /// Smoothing length in units of the mean spacing: h = F * N^(-1/d).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = parse_positive)]
+    pub h_factor: f64,
+}
+
+/// Parses an arrangement name. Every arrangement goes through here (and through
+/// [`positions`]), so a new one (`glass`) is added in these two places only.
+pub fn parse_arrangement(s: &str) -> Result<Arrangement> {
+    Arrangement::from_str(s)
+}
+
+/// Parses a kernel name through the library's `FromStr` (the error lists the valid names).
+pub fn parse_kernel(s: &str) -> Result<KernelKind> {
+    KernelKind::from_str(s)
+}
+
+/// Parses a finite, strictly positive float.
+pub fn parse_positive(s: &str) -> std::result::Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|e| format!("'{s}' is not a number ({e})"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be finite and positive"))
+    }
+}
+
+/// Parses a finite float (any sign).
+pub fn parse_finite(s: &str) -> std::result::Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|e| format!("'{s}' is not a number ({e})"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be finite"))
+    }
+}
+
+/// Parses a particle count (at least 1).
+fn parse_count(s: &str) -> std::result::Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(0) => Err("the particle count must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("'{s}' is not a particle count ({e})")),
+    }
+}
+
+/// The positions of `arrangement` in the unit box (the one place arrangements are generated).
+pub fn positions<const D: usize>(
+    arrangement: Arrangement,
+    n: usize,
+    seed: u64,
+) -> Result<Vec<[f64; D]>> {
+    arrange::<D>(arrangement, n, seed)
+}
+
+/// A configuration and how long its parts took to build.
+pub struct Built<const D: usize> {
+    /// The configuration.
+    pub config: Configuration<D>,
+    /// Seconds for `Configuration::new` (tree, neighbour lists, density).
+    pub build_seconds: f64,
+}
+
+/// Builds the configuration the flags describe, moved along the shear map to time `sheared_to`
+/// (0: not sheared) and wrapped into the periodic unit box.
+pub fn build<const D: usize>(args: &ConfigArgs, sheared_to: f64) -> Result<Built<D>> {
+    let mut pos = positions::<D>(args.arrangement, args.n, args.seed)?;
+    if sheared_to != 0.0 {
+        shear_map(&mut pos, sheared_to)?;
+    }
+    let domain = Domain::<D>::periodic_unit();
+    domain.wrap_all(&mut pos)?;
+    let particles = unit_box_particles(pos, args.h_factor)?;
+    let kernel = Kernel::new(args.kernel, D)?;
+    let t = Instant::now();
+    let config = Configuration::new(particles, domain, kernel, Par::Rayon)?;
+    Ok(Built {
+        config,
+        build_seconds: t.elapsed().as_secs_f64(),
+    })
+}
+
+/// The column names of the position axes.
+pub fn axis_names<const D: usize>() -> Vec<String> {
+    ["x", "y", "z"][..D].iter().map(|s| s.to_string()).collect()
+}
+
+/// The particle table `id,x,y[,z],mass,h` with `extra` columns appended (each one value per
+/// particle).
+pub fn particle_table<const D: usize>(
+    config: &Configuration<D>,
+    extra: &[(String, Vec<f64>)],
+) -> CsvTable {
+    let p = config.particles();
+    let mut header = vec!["id".to_string()];
+    header.extend(axis_names::<D>());
+    header.push("mass".into());
+    header.push("h".into());
+    header.extend(extra.iter().map(|(name, _)| name.clone()));
+    let rows = (0..config.len())
+        .map(|i| {
+            let mut row = Vec::with_capacity(header.len());
+            row.push(i as f64);
+            row.extend_from_slice(&p.positions()[i]);
+            row.push(p.masses()[i]);
+            row.push(p.h()[i]);
+            row.extend(extra.iter().map(|(_, col)| col[i]));
+            row
+        })
+        .collect();
+    CsvTable { header, rows }
+}
+
+/// The metadata object of an export: dimension, box, kernel, h, n, and the flags used.
+pub fn meta<const D: usize>(config: &Configuration<D>, args: &ConfigArgs) -> serde_json::Value {
+    let p = config.particles();
+    json!({
+        "dimension": D,
+        "box": {
+            "lengths": config.domain().lengths().to_vec(),
+            "periodic": config.domain().periodic().to_vec(),
+        },
+        "kernel": {
+            "name": config.kernel().name(),
+            "support_over_h": config.kernel().support_over_h(),
+        },
+        "h": p.h()[0],
+        "n": config.len(),
+        "arrangement": args.arrangement.name(),
+        "seed": args.seed,
+        "h_factor": args.h_factor,
+    })
+}
+
+/// Creates `dir` and writes `particles.csv` and `meta.json` into it.
+pub fn export_common<const D: usize>(
+    dir: &Path,
+    config: &Configuration<D>,
+    meta: &serde_json::Value,
+    extra: &[(String, Vec<f64>)],
+) -> Result<()> {
+    create_dir(dir)?;
+    write_csv(&dir.join("particles.csv"), &particle_table(config, extra))?;
+    write_json(&dir.join("meta.json"), meta)
+}

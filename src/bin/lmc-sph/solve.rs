@@ -1,0 +1,372 @@
+//! `lmc-sph solve`: solve A xdot = v with one solver / preconditioner pair or all of them.
+
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use clap::{Args, ValueEnum};
+use lmc_sph::io::write_json;
+use lmc_sph::precond::PrecondKind;
+use lmc_sph::prelude::*;
+use lmc_sph::problems::shear_velocity;
+use lmc_sph::rng::Rng;
+use lmc_sph::solver::{Method, SolveStats, SolverOptions, VelocitySolver, VelocitySolverConfig};
+use serde::Serialize;
+use serde_json::json;
+
+use crate::config::{self, parse_finite, parse_positive, ConfigArgs};
+use crate::Failure;
+
+/// The fluid velocity the system is solved for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Field {
+    /// The paper's shear flow v = (0, sin 2 pi x[, 0]).
+    Shear,
+    /// Every component uniform in [-1, 1), seeded by --seed (the hard case for a solver).
+    Random,
+}
+
+/// Flags of `lmc-sph solve`.
+#[derive(Debug, Clone, Args)]
+pub struct SolveArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Move the particles along the exact shear map y <- y + T sin(2 pi x) first (the
+    /// ill-conditioned configurations met in practice).
+    #[arg(long, value_name = "T", default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_finite)]
+    pub sheared_to: f64,
+    /// Solver: cg, gmres, minres, bicgstab, direct.
+    #[arg(long, default_value = "cg", value_parser = parse_method)]
+    pub solver: Method,
+    /// Preconditioner: none, jacobi, ssor, ic0, ilu0, chebyshev, block-jacobi, exact
+    /// [default: block-jacobi for cg and minres, ilu0 for gmres and bicgstab, none for direct].
+    #[arg(long, value_parser = parse_precond)]
+    pub precond: Option<PrecondKind>,
+    /// Relative tolerance on ||v - A xdot|| / ||v||.
+    #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true, value_parser = parse_positive)]
+    pub tol: f64,
+    /// Iteration cap.
+    #[arg(long, default_value_t = 5000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_iter: u64,
+    /// Restart length of GMRES(m).
+    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..))]
+    pub restart: u64,
+    /// Operator evaluation: cached-weights, cached-neighbours, on-the-fly.
+    #[arg(long, default_value = "cached-weights", value_parser = parse_strategy)]
+    pub strategy: Strategy,
+    /// The fluid velocity v.
+    #[arg(long, value_enum, default_value_t = Field::Shear)]
+    pub field: Field,
+    /// Run every applicable solver x preconditioner pair (exits 0 even if some fail).
+    #[arg(long)]
+    pub all: bool,
+    /// Write particles.csv (with rho, v, xdot), meta.json and stats.json into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub export: Option<PathBuf>,
+    /// Print the rows as a JSON array instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn parse_method(s: &str) -> Result<Method> {
+    Method::from_str(s)
+}
+
+fn parse_precond(s: &str) -> Result<PrecondKind> {
+    PrecondKind::from_str(s)
+}
+
+fn parse_strategy(s: &str) -> Result<Strategy> {
+    Strategy::from_str(s)
+}
+
+impl Field {
+    /// The command-line name.
+    fn name(self) -> &'static str {
+        match self {
+            Field::Shear => "shear",
+            Field::Random => "random",
+        }
+    }
+}
+
+/// The preconditioner used when none is named.
+fn default_precond(method: Method) -> PrecondKind {
+    match method {
+        Method::Cg | Method::Minres => PrecondKind::BlockJacobi,
+        Method::Gmres | Method::Bicgstab => PrecondKind::Ilu0,
+        Method::Direct => PrecondKind::None,
+    }
+}
+
+/// One row of the table / of the `--json` array.
+#[derive(Debug, Clone, Serialize)]
+struct Row {
+    solver: String,
+    precond: String,
+    iterations: usize,
+    applications: usize,
+    setup_s: f64,
+    solve_s: f64,
+    true_residual: f64,
+    reason: String,
+    /// The max-norm residual, shown in the table only.
+    #[serde(skip)]
+    true_residual_inf: f64,
+    /// Only for a pair that failed before its solver ran (a failed factorisation, say).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<String>,
+}
+
+/// The outcome of one pair.
+struct Run {
+    row: Row,
+    stats: Option<SolveStats>,
+    xdot: Option<Vec<f64>>,
+    failure: Option<Error>,
+}
+
+/// Runs the subcommand in the dimension asked for.
+pub fn run(args: &SolveArgs) -> std::result::Result<(), Failure> {
+    match args.config.dim {
+        2 => run_dim::<2>(args),
+        3 => run_dim::<3>(args),
+        d => Err(Failure::Input(Error::invalid(
+            "dimension",
+            format!("{d} (2 or 3)"),
+        ))),
+    }
+}
+
+/// The fluid velocity at every particle, row-major N x D.
+fn velocity<const D: usize>(config: &Configuration<D>, field: Field, seed: u64) -> Vec<f64> {
+    match field {
+        Field::Shear => config
+            .particles()
+            .positions()
+            .iter()
+            .flat_map(shear_velocity)
+            .collect(),
+        Field::Random => {
+            // A stream distinct from the arrangement's, which uses the same seed.
+            let mut rng = Rng::new(seed ^ 0x5DEE_CE66_D1CE_F1E1);
+            (0..config.len() * D)
+                .map(|_| rng.uniform_in(-1.0, 1.0))
+                .collect()
+        }
+    }
+}
+
+fn solve_pair<const D: usize>(
+    config: &Configuration<D>,
+    args: &SolveArgs,
+    v: &[f64],
+    method: Method,
+    precond: PrecondKind,
+) -> Result<Run> {
+    let cfg = VelocitySolverConfig {
+        method,
+        precond,
+        strategy: args.strategy,
+        options: SolverOptions {
+            rtol: args.tol,
+            max_iter: args.max_iter as usize,
+            restart: args.restart as usize,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    // Invalid options or an unsound pair are input errors, not rows.
+    let mut solver = VelocitySolver::new(cfg, Par::Rayon)?;
+    let mut xdot = vec![0.0; v.len()];
+    let row_of = |s: &SolveStats, reason: String| Row {
+        solver: method.name().into(),
+        precond: if method == Method::Direct {
+            s.precond.clone()
+        } else {
+            precond.name().into()
+        },
+        iterations: s.iterations,
+        applications: s.operator_applications,
+        setup_s: s.setup_seconds,
+        solve_s: s.solve_seconds,
+        true_residual: s.true_residual,
+        reason,
+        true_residual_inf: s.true_residual_inf,
+        error: None,
+    };
+    Ok(match solver.solve(config, v, &mut xdot, D) {
+        Ok(stats) => Run {
+            row: row_of(
+                &stats,
+                stats.reason.map_or("converged", |r| r.name()).into(),
+            ),
+            stats: Some(stats),
+            xdot: Some(xdot),
+            failure: None,
+        },
+        Err(Error::Solver { reason, stats }) => Run {
+            row: row_of(&stats, reason.name().into()),
+            stats: Some(*stats.clone()),
+            xdot: None,
+            failure: Some(Error::Solver { reason, stats }),
+        },
+        Err(e) => Run {
+            row: Row {
+                solver: method.name().into(),
+                precond: precond.name().into(),
+                iterations: 0,
+                applications: 0,
+                setup_s: 0.0,
+                solve_s: 0.0,
+                true_residual: f64::NAN,
+                reason: "error".into(),
+                true_residual_inf: f64::NAN,
+                error: Some(e.to_string()),
+            },
+            stats: None,
+            xdot: None,
+            failure: Some(e),
+        },
+    })
+}
+
+fn print_table(rows: &[Row]) {
+    println!(
+        "{:<9} {:<13} {:>6} {:>6} {:>9} {:>9} {:>10} {:>10}  reason",
+        "solver", "precond", "iters", "apps", "setup s", "solve s", "true res", "res (inf)"
+    );
+    for r in rows {
+        println!(
+            "{:<9} {:<13} {:>6} {:>6} {:>9.4} {:>9.4} {:>10.3e} {:>10.3e}  {}",
+            r.solver,
+            r.precond,
+            r.iterations,
+            r.applications,
+            r.setup_s,
+            r.solve_s,
+            r.true_residual,
+            r.true_residual_inf,
+            match &r.error {
+                Some(e) => format!("{}: {e}", r.reason),
+                None => r.reason.clone(),
+            }
+        );
+    }
+}
+
+fn run_dim<const D: usize>(args: &SolveArgs) -> std::result::Result<(), Failure> {
+    // Check the single pair before building anything.
+    let single = args.precond.unwrap_or_else(|| default_precond(args.solver));
+    if !args.all && !args.solver.accepts(single) {
+        let ok: Vec<&str> = PrecondKind::ALL
+            .into_iter()
+            .filter(|&p| args.solver.accepts(p))
+            .map(|p| p.name())
+            .collect();
+        return Err(Failure::Input(Error::invalid(
+            "preconditioner",
+            format!(
+                "{single} does not suit {} (it accepts: {})",
+                args.solver,
+                ok.join(", ")
+            ),
+        )));
+    }
+    let built = config::build::<D>(&args.config, args.sheared_to)?;
+    let c = &built.config;
+    let v = velocity(c, args.field, args.config.seed);
+
+    let pairs: Vec<(Method, PrecondKind)> = if args.all {
+        Method::ALL
+            .into_iter()
+            .flat_map(|m| {
+                PrecondKind::ALL
+                    .into_iter()
+                    .filter(move |&p| m.accepts(p))
+                    .map(move |p| (m, p))
+            })
+            .collect()
+    } else {
+        vec![(args.solver, single)]
+    };
+
+    if !args.json {
+        let (nmin, nmean, nmax) = c.neighbours().count_stats();
+        println!(
+            "{D}D, N = {}, {} (seed {}), sheared to T = {}, kernel {}, h = {} ({} x spacing), \
+             neighbours {nmin}/{nmean:.1}/{nmax}, field {}, tol {:e}, operator {}",
+            c.len(),
+            args.config.arrangement,
+            args.config.seed,
+            args.sheared_to,
+            c.kernel().name(),
+            c.particles().h()[0],
+            args.config.h_factor,
+            args.field.name(),
+            args.tol,
+            args.strategy,
+        );
+    }
+    let mut runs = Vec::with_capacity(pairs.len());
+    for (m, p) in pairs {
+        runs.push(solve_pair(c, args, &v, m, p)?);
+    }
+    let rows: Vec<Row> = runs.iter().map(|r| r.row.clone()).collect();
+    if args.json {
+        let text = serde_json::to_string_pretty(&rows)
+            .map_err(|e| Failure::Input(Error::invalid("json", e.to_string())))?;
+        println!("{text}");
+    } else {
+        print_table(&rows);
+    }
+
+    if let Some(dir) = &args.export {
+        // The exported xdot: the single pair's, or with --all the first pair that converged.
+        let chosen = runs.iter().position(|r| r.xdot.is_some());
+        let xdot = chosen.and_then(|k| runs[k].xdot.clone());
+        let axes = config::axis_names::<D>();
+        let mut extra = vec![("rho".to_string(), c.density().to_vec())];
+        for (k, a) in axes.iter().enumerate() {
+            extra.push((
+                format!("v{a}"),
+                (0..c.len()).map(|i| v[i * D + k]).collect(),
+            ));
+        }
+        for (k, a) in axes.iter().enumerate() {
+            let col = match &xdot {
+                Some(x) => (0..c.len()).map(|i| x[i * D + k]).collect(),
+                None => vec![f64::NAN; c.len()],
+            };
+            extra.push((format!("xdot_{a}"), col));
+        }
+        let mut meta = config::meta(c, &args.config);
+        meta["sheared_to"] = json!(args.sheared_to);
+        meta["field"] = json!(args.field.name());
+        meta["tol"] = json!(args.tol);
+        config::export_common(dir, c, &meta, &extra)?;
+        let stats = json!({
+            "exported": chosen.map(|k| json!({
+                "solver": runs[k].row.solver,
+                "precond": runs[k].row.precond,
+            })),
+            "runs": runs.iter().map(|r| json!({
+                "row": r.row,
+                "stats": r.stats,
+            })).collect::<Vec<_>>(),
+        });
+        write_json(&dir.join("stats.json"), &stats)?;
+        if !args.json {
+            println!(
+                "exported particles.csv, meta.json, stats.json to {}",
+                dir.display()
+            );
+        }
+    }
+
+    if !args.all {
+        if let Some(e) = runs.into_iter().next().and_then(|r| r.failure) {
+            return Err(e.into());
+        }
+    }
+    Ok(())
+}
