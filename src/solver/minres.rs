@@ -36,6 +36,9 @@ pub fn minres(
         let (mut phibar, mut cs, mut sn, mut coef, mut alfa) = (z(k), z(k), z(k), z(k), z(k));
         let (mut delta, mut oldeps) = (z(k), z(k));
         let mut norms = z(k);
+        // Weighted norm of the residual each cycle starts from: phibar / beta1 is relative to
+        // it, not to b, once the iteration has restarted (or was warm-started).
+        let mut rnorm0 = z(k);
         // Inner tolerance factor: tightened when the recurrence claims more than is true.
         let mut factor = 1.0;
         t.residual(x, &mut r1);
@@ -55,6 +58,7 @@ pub fn minres(
                 factor *= 0.1;
             }
             // (Re)start from r1 = b - A x.
+            red.norm(&r1, sys.weights, &mut rnorm0);
             r2.copy_from_slice(&r1);
             t.precond(pc, &r1, &mut y);
             red.dot(&r1, &y, None, &mut beta1);
@@ -147,11 +151,12 @@ pub fn minres(
                     }
                 }
                 axpy(par, &alfa, &wv, x, k);
-                // phibar / beta1 estimates the relative residual; map it onto the weighted
-                // norm's scale for the stopping test (verified by the true residual).
+                // phibar / beta1 estimates the residual relative to this cycle's starting
+                // residual; map it onto the weighted norm's scale for the stopping test
+                // (verified by the true residual).
                 for c in 0..k {
                     norms[c] = if t.active[c] {
-                        phibar[c] / beta1[c] * t.bnorm[c] / factor
+                        phibar[c] / beta1[c] * rnorm0[c] / factor
                     } else {
                         0.0
                     };
