@@ -96,7 +96,14 @@ fn operator_export_reads_back_bit_exact() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
-    for what in ["N = 400", "neighbours", "nnz", "row sums", "symmetry", "kd-tree"] {
+    for what in [
+        "N = 400",
+        "neighbours",
+        "nnz",
+        "row sums",
+        "symmetry",
+        "kd-tree",
+    ] {
         assert!(text.contains(what), "missing '{what}' in:\n{text}");
     }
     for f in ["particles.csv", "meta.json", "A.mtx", "S.mtx"] {
@@ -178,14 +185,7 @@ fn operator_export_in_3d_has_a_z_column() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
     assert_eq!(meta["dimension"], 3);
     assert_eq!(meta["box"]["lengths"].as_array().unwrap().len(), 3);
-    let c = library_config::<3>(
-        Arrangement::Lattice,
-        512,
-        1,
-        KernelKind::Gaussian,
-        1.0,
-        0.0,
-    );
+    let c = library_config::<3>(Arrangement::Lattice, 512, 1, KernelKind::Gaussian, 1.0, 0.0);
     let a = read_matrix_market(&dir.join("A.mtx")).unwrap();
     assert_same_matrix(&a, &c.assemble_sparse(Form::Average));
 }
@@ -324,7 +324,10 @@ fn solve_export_satisfies_eq1_and_the_shear_symmetry() {
     let run = &stats["runs"][0];
     assert_eq!(run["row"]["reason"], "converged");
     assert!(run["stats"]["true_residual"].as_f64().unwrap() <= tol);
-    assert!(!run["stats"]["residual_history"].as_array().unwrap().is_empty());
+    assert!(!run["stats"]["residual_history"]
+        .as_array()
+        .unwrap()
+        .is_empty());
     let meta: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
     assert_eq!(meta["n"], 900);
@@ -357,10 +360,7 @@ fn random_field_is_seeded_and_fills_every_component() {
     let c = run("6", "random-c");
     assert_eq!(
         a.header,
-        [
-            "id", "x", "y", "z", "mass", "h", "rho", "vx", "vy", "vz", "xdot_x", "xdot_y",
-            "xdot_z"
-        ]
+        ["id", "x", "y", "z", "mass", "h", "rho", "vx", "vy", "vz", "xdot_x", "xdot_y", "xdot_z"]
     );
     assert_eq!(a, b, "same seed, same field and solution");
     for name in ["vx", "vy", "vz"] {
@@ -385,7 +385,15 @@ fn all_exits_zero_when_pairs_fail_but_a_single_failure_exits_one() {
         assert_eq!(r["reason"], "max-iterations", "{r}");
         assert!(r["precond"] != "exact" && r["solver"] != "direct", "{r}");
     }
-    let o = lmc(&["solve", "--n", "400", "--max-iter", "1", "--precond", "none"]);
+    let o = lmc(&[
+        "solve",
+        "--n",
+        "400",
+        "--max-iter",
+        "1",
+        "--precond",
+        "none",
+    ]);
     let err = assert_clean_failure(&o, 1);
     assert!(err.contains("max-iterations"), "{err}");
     // The row is still printed, so a user sees how far it got.
@@ -447,7 +455,10 @@ fn unknown_names_list_the_valid_ones() {
 fn an_unsound_pair_is_refused_with_the_sound_ones() {
     let o = lmc(&["solve", "--n", "400", "--solver", "cg", "--precond", "ilu0"]);
     let err = assert_clean_failure(&o, 2);
-    for p in PrecondKind::ALL.into_iter().filter(|&p| Method::Cg.accepts(p)) {
+    for p in PrecondKind::ALL
+        .into_iter()
+        .filter(|&p| Method::Cg.accepts(p))
+    {
         assert!(err.contains(p.name()), "{err}");
     }
 }
@@ -458,7 +469,10 @@ fn a_count_without_a_lattice_factorisation_is_refused() {
     for arrangement in ["lattice", "perturbed"] {
         let o = lmc(&["operator", "--n", "4001", "--arrangement", arrangement]);
         let err = assert_clean_failure(&o, 2);
-        assert!(err.contains("4001") && err.contains("factorisation"), "{err}");
+        assert!(
+            err.contains("4001") && err.contains("factorisation"),
+            "{err}"
+        );
     }
     // Random points need no lattice.
     let o = lmc(&["operator", "--n", "401", "--arrangement", "random"]);
@@ -470,7 +484,10 @@ fn a_support_larger_than_half_the_box_is_refused() {
     // N = 400: spacing 0.05, Gaussian support 3h = 0.15 F; F = 4 gives 0.6 > 0.5.
     let o = lmc(&["operator", "--n", "400", "--h-factor", "4"]);
     let err = assert_clean_failure(&o, 2);
-    assert!(err.contains("support") && err.contains("half the box"), "{err}");
+    assert!(
+        err.contains("support") && err.contains("half the box"),
+        "{err}"
+    );
     let o = lmc(&["solve", "--n", "400", "--h-factor", "4"]);
     assert_clean_failure(&o, 2);
 }
