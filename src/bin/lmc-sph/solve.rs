@@ -42,7 +42,7 @@ pub struct SolveArgs {
     #[arg(long, value_parser = parse_precond)]
     pub precond: Option<PrecondKind>,
     /// Relative tolerance on ||v - A xdot|| / ||v||.
-    #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true, value_parser = parse_positive)]
+    #[arg(long, default_value = "1e-10", allow_negative_numbers = true, value_parser = parse_positive)]
     pub tol: f64,
     /// Iteration cap.
     #[arg(long, default_value_t = 5000, value_parser = clap::value_parser!(u64).range(1..))]
