@@ -95,14 +95,14 @@ impl SolveSummary {
         let count = records.len();
         SolveSummary {
             count,
-            iterations_mean: records.iter().map(|r| r.iterations as f64).sum::<f64>()
+            iterations_mean: records.iter().fold(0.0, |a, r| a + r.iterations as f64)
                 / count.max(1) as f64,
             iterations_max: records.iter().map(|r| r.iterations).max().unwrap_or(0),
             max_true_residual: records
                 .iter()
                 .map(|r| r.true_residual_inf.max(r.true_residual))
                 .fold(0.0, f64::max),
-            seconds: records.iter().map(|r| r.seconds).sum(),
+            seconds: records.iter().fold(0.0, |a, r| a + r.seconds),
         }
     }
 }

@@ -93,7 +93,7 @@ fn glass_start_shows_the_papers_effect_and_every_solve_reproduces_v() {
 #[test]
 fn aligned_lattice_keeps_the_density_in_both_schemes() {
     let cfg = ShearConfig {
-        arrangement: Some(Arrangement::Lattice),
+        arrangement: Arrangement::Lattice,
         t_end: 1.0,
         dt: 0.02,
         diag_every: 0.25,
@@ -321,7 +321,7 @@ fn bad_options_fail_before_any_work() {
 fn solver_failure_mid_run_is_reported_with_time_and_step() {
     let dir = tmp_dir("failure");
     let cfg = ShearConfig {
-        arrangement: Some(Arrangement::Lattice),
+        arrangement: Arrangement::Lattice,
         t_end: 1.0,
         dt: 0.05,
         snapshot_times: vec![0.0],

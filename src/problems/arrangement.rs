@@ -15,15 +15,19 @@ pub enum Arrangement {
     Random,
     /// The lattice with every coordinate displaced by up to +-0.25 of the spacing.
     Perturbed,
+    /// A relaxed disordered arrangement ([`crate::problems::glass`]); it depends on the kernel
+    /// and h, so it is made by [`crate::problems::initial_positions`], not [`arrange`].
+    Glass,
 }
 
 impl Arrangement {
     /// Every arrangement.
-    pub const ALL: [Arrangement; 4] = [
+    pub const ALL: [Arrangement; 5] = [
         Arrangement::Lattice,
         Arrangement::Hex,
         Arrangement::Random,
         Arrangement::Perturbed,
+        Arrangement::Glass,
     ];
 
     /// The command-line name.
@@ -33,6 +37,7 @@ impl Arrangement {
             Arrangement::Hex => "hex",
             Arrangement::Random => "random",
             Arrangement::Perturbed => "perturbed",
+            Arrangement::Glass => "glass",
         }
     }
 }
@@ -128,7 +133,8 @@ fn hex_dims(n: usize) -> Result<(usize, usize)> {
     })
 }
 
-/// `n` positions in the unit box `[0, 1)^D` laid out by `arrangement`, deterministic in `seed`.
+/// `n` positions in the unit box `[0, 1)^D` laid out by `arrangement`, deterministic in `seed`
+/// (every arrangement but the glass, see [`crate::problems::initial_positions`]).
 pub fn arrange<const D: usize>(
     arrangement: Arrangement,
     n: usize,
@@ -150,6 +156,10 @@ pub fn arrange<const D: usize>(
     };
     let mut rng = Rng::new(seed);
     match arrangement {
+        Arrangement::Glass => Err(Error::invalid(
+            "arrangement",
+            "a glass depends on the kernel and h: use problems::initial_positions",
+        )),
         Arrangement::Lattice => Ok(lattice(&lattice_dims(n, D)?)),
         Arrangement::Perturbed => {
             let dims = lattice_dims(n, D)?;

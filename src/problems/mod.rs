@@ -7,3 +7,23 @@ mod shear;
 pub use arrangement::{arrange, lattice_dims, Arrangement};
 pub use glass::{glass, glass_quality, GlassOptions, GlassQuality, GlassStart};
 pub use shear::{shear_map, shear_velocity, unit_box_particles};
+
+use crate::error::Result;
+use crate::kernel::KernelKind;
+
+/// `n` positions in the periodic unit box for any arrangement, the glass included (relaxed for
+/// `kernel` at h = `h_factor` N^(-1/D) with the default [`GlassOptions`]).
+pub fn initial_positions<const D: usize>(
+    arrangement: Arrangement,
+    n: usize,
+    seed: u64,
+    kernel: KernelKind,
+    h_factor: f64,
+) -> Result<Vec<[f64; D]>> {
+    match arrangement {
+        Arrangement::Glass => {
+            Ok(glass::<D>(n, seed, kernel, h_factor, &GlassOptions::default())?.0)
+        }
+        other => arrange::<D>(other, n, seed),
+    }
+}

@@ -36,9 +36,9 @@ use crate::solver::VelocitySolverConfig;
 pub struct ShearConfig {
     /// Particle count.
     pub n: usize,
-    /// Initial arrangement (`None`: a glass).
-    #[serde(serialize_with = "ser_arrangement")]
-    pub arrangement: Option<Arrangement>,
+    /// Initial arrangement.
+    #[serde(serialize_with = "ser_display")]
+    pub arrangement: Arrangement,
     /// Seed of the arrangement.
     pub seed: u64,
     /// Kernel.
@@ -88,12 +88,6 @@ fn ser_display<T: std::fmt::Display, S: serde::Serializer>(
 ) -> std::result::Result<S::Ok, S::Error> {
     s.serialize_str(&t.to_string())
 }
-fn ser_arrangement<S: serde::Serializer>(
-    a: &Option<Arrangement>,
-    s: S,
-) -> std::result::Result<S::Ok, S::Error> {
-    s.serialize_str(a.map_or("glass", |a| a.name()))
-}
 fn ser_schemes<S: serde::Serializer>(
     v: &[SchemeKind],
     s: S,
@@ -123,7 +117,7 @@ impl Default for ShearConfig {
     fn default() -> Self {
         ShearConfig {
             n: 4000,
-            arrangement: None,
+            arrangement: Arrangement::Glass,
             seed: 1,
             kernel: KernelKind::Gaussian,
             h_factor: 1.0,
@@ -257,8 +251,10 @@ pub fn snapshot_stem(scheme: SchemeKind, t: f64) -> String {
 /// The initial positions of the shear test.
 pub fn initial_positions<const D: usize>(cfg: &ShearConfig) -> Result<Vec<[f64; D]>> {
     match cfg.arrangement {
-        Some(a) => arrange::<D>(a, cfg.n, cfg.seed),
-        None => Ok(glass::<D>(cfg.n, cfg.seed, cfg.kernel, cfg.h_factor, &cfg.glass)?.0),
+        Arrangement::Glass => {
+            Ok(glass::<D>(cfg.n, cfg.seed, cfg.kernel, cfg.h_factor, &cfg.glass)?.0)
+        }
+        a => arrange::<D>(a, cfg.n, cfg.seed),
     }
 }
 

@@ -8,7 +8,7 @@ use std::time::Instant;
 use clap::Args;
 use lmc_sph::io::{create_dir, write_csv, write_json, CsvTable};
 use lmc_sph::prelude::*;
-use lmc_sph::problems::{arrange, shear_map, unit_box_particles, Arrangement};
+use lmc_sph::problems::{initial_positions, shear_map, unit_box_particles, Arrangement};
 use serde_json::json;
 
 /// Flags that describe a particle configuration in the periodic unit box.
@@ -20,7 +20,7 @@ pub struct ConfigArgs {
     /// Number of particles (a lattice needs a factorisation with aspect <= 2).
     #[arg(long, default_value_t = 4000, value_parser = parse_count)]
     pub n: usize,
-    /// Particle arrangement: lattice, hex (2D), random, perturbed.
+    /// Particle arrangement: lattice, hex (2D), random, perturbed, glass.
     #[arg(long, default_value = "perturbed", value_parser = parse_arrangement)]
     pub arrangement: Arrangement,
     /// Seed of every random choice (arrangement, random field).
@@ -80,13 +80,16 @@ fn parse_count(s: &str) -> std::result::Result<usize, String> {
     }
 }
 
-/// The positions of `arrangement` in the unit box (the one place arrangements are generated).
-pub fn positions<const D: usize>(
-    arrangement: Arrangement,
-    n: usize,
-    seed: u64,
-) -> Result<Vec<[f64; D]>> {
-    arrange::<D>(arrangement, n, seed)
+/// The positions the flags describe in the unit box (the one place arrangements are made;
+/// the glass is relaxed for the chosen kernel and h).
+pub fn positions<const D: usize>(args: &ConfigArgs) -> Result<Vec<[f64; D]>> {
+    initial_positions::<D>(
+        args.arrangement,
+        args.n,
+        args.seed,
+        args.kernel,
+        args.h_factor,
+    )
 }
 
 /// A configuration and how long its parts took to build.
@@ -100,7 +103,7 @@ pub struct Built<const D: usize> {
 /// Builds the configuration the flags describe, moved along the shear map to time `sheared_to`
 /// (0: not sheared) and wrapped into the periodic unit box.
 pub fn build<const D: usize>(args: &ConfigArgs, sheared_to: f64) -> Result<Built<D>> {
-    let mut pos = positions::<D>(args.arrangement, args.n, args.seed)?;
+    let mut pos = positions::<D>(args)?;
     if sheared_to != 0.0 {
         shear_map(&mut pos, sheared_to)?;
     }

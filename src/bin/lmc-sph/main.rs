@@ -6,6 +6,7 @@
 
 mod config;
 mod operator;
+mod shear;
 mod solve;
 
 use std::process::ExitCode;
@@ -31,6 +32,9 @@ enum Command {
     /// Solve A xdot = v for a shear or random field with one solver / preconditioner pair, or
     /// every applicable pair (--all), and report iterations, timings and true residuals.
     Solve(solve::SolveArgs),
+    /// The paper's Cartesian shear test (Fig. 1): standard and mass-conserving SPH from the
+    /// same start, density errors against time, figures and snapshots.
+    Shear(shear::ShearArgs),
 }
 
 /// How a subcommand failed: the error and whether it was the input's fault.
@@ -47,7 +51,9 @@ impl From<Error> for Failure {
     /// solver failure, everything else (names, parameters, files, the box) is bad input.
     fn from(e: Error) -> Self {
         match e {
-            Error::Solver { .. } | Error::Factorisation(_) => Failure::Solver(e),
+            Error::Solver { .. } | Error::Factorisation(_) | Error::RunStopped { .. } => {
+                Failure::Solver(e)
+            }
             e => Failure::Input(e),
         }
     }
@@ -58,6 +64,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Operator(args) => operator::run(&args),
         Command::Solve(args) => solve::run(&args),
+        Command::Shear(args) => shear::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

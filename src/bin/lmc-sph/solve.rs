@@ -67,11 +67,11 @@ pub struct SolveArgs {
     pub json: bool,
 }
 
-fn parse_method(s: &str) -> Result<Method> {
+pub fn parse_method(s: &str) -> Result<Method> {
     Method::from_str(s)
 }
 
-fn parse_precond(s: &str) -> Result<PrecondKind> {
+pub fn parse_precond(s: &str) -> Result<PrecondKind> {
     PrecondKind::from_str(s)
 }
 
