@@ -51,3 +51,8 @@ pub mod prelude {
     pub use crate::par::Par;
     pub use crate::particles::Particles;
 }
+
+/// The README's example, compiled and run as a doctest so it stays true.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
