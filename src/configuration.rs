@@ -6,6 +6,7 @@ use crate::error::{Error, Result};
 use crate::geometry::Domain;
 use crate::kernel::Kernel;
 use crate::neighbours::{KdTreeSearch, NeighbourList};
+use crate::operator::pair::{dispatch, PairFactors, Shape, Visit};
 use crate::operator::{
     assemble, CachedNeighbours, CachedWeights, Form, LinearOperator, OnTheFly, Strategy,
 };
@@ -33,6 +34,7 @@ pub struct Configuration<const D: usize> {
     search: KdTreeSearch<D>,
     neighbours: NeighbourList,
     density: Vec<f64>,
+    factors: PairFactors,
     par: Par,
 }
 
@@ -61,6 +63,7 @@ impl<const D: usize> Configuration<D> {
         domain.wrap_all(particles.positions_mut())?;
         let search = KdTreeSearch::new(particles.positions(), &domain)?;
         let neighbours = NeighbourList::build(&search, &particles, &domain, &kernel, par);
+        let factors = PairFactors::new(&kernel, particles.h(), particles.has_uniform_h());
         let mut config = Configuration {
             particles,
             domain,
@@ -68,6 +71,7 @@ impl<const D: usize> Configuration<D> {
             search,
             neighbours,
             density: Vec::new(),
+            factors,
             par,
         };
         config.density = config.compute_density();
@@ -75,24 +79,20 @@ impl<const D: usize> Configuration<D> {
     }
 
     fn compute_density(&self) -> Vec<f64> {
-        let n = self.len();
-        let x = self.particles.positions();
-        let m = self.particles.masses();
-        let h = self.particles.h();
-        let mut rho = vec![0.0; n];
-        for_each_row(self.par, &mut rho, 1, |i, out| {
-            out[0] = self
-                .neighbours
-                .row(i)
-                .iter()
-                .map(|&j| {
-                    let j = j as usize;
-                    let r2 = self.domain.distance_sq(&x[i], &x[j]);
-                    m[j] * self.kernel.pair_weight(r2, h[i], h[j])
-                })
-                .sum();
-        });
+        let mut rho = vec![0.0; self.len()];
+        dispatch(
+            &self.kernel,
+            Density {
+                config: self,
+                rho: &mut rho,
+            },
+        );
         rho
+    }
+
+    /// The per-particle kernel factors of the pair weights.
+    pub(crate) fn pair_factors(&self) -> &PairFactors {
+        &self.factors
     }
 
     /// Number of particles.
@@ -206,6 +206,34 @@ impl<const D: usize> Configuration<D> {
             for (c, out) in bi.iter_mut().enumerate() {
                 *out = s * v[i * ncols + c];
             }
+        });
+    }
+}
+
+/// rho_i = sum_j m_j W_ij over the neighbour rows (self included).
+struct Density<'a, const D: usize> {
+    config: &'a Configuration<D>,
+    rho: &'a mut [f64],
+}
+
+impl<const D: usize> Visit for Density<'_, D> {
+    type Out = ();
+    fn visit<S: Shape>(self, s: S) {
+        let c = self.config;
+        let x = c.particles.positions();
+        let m = c.particles.masses();
+        for_each_row(c.par, self.rho, 1, |i, out| {
+            out[0] = c
+                .neighbours
+                .row(i)
+                .iter()
+                .map(|&j| {
+                    let j = j as usize;
+                    m[j] * c
+                        .factors
+                        .weight(s, i, j, c.domain.distance_sq(&x[i], &x[j]))
+                })
+                .sum();
         });
     }
 }

@@ -1,4 +1,5 @@
-use super::{axpy_row, check_shapes, Form, LinearOperator};
+use super::pair::{dispatch, Shape, Visit};
+use super::{check_shapes, Form, LinearOperator};
 use crate::configuration::Configuration;
 use crate::par::for_each_row;
 
@@ -17,32 +18,85 @@ impl<'a, const D: usize> CachedNeighbours<'a, D> {
     }
 }
 
+/// One application, generic over the kernel shape and the column count (`K` = 0: any).
+struct Apply<'a, 'c, const D: usize> {
+    op: &'a CachedNeighbours<'c, D>,
+    x: &'a [f64],
+    y: &'a mut [f64],
+    ncols: usize,
+}
+
+impl<const D: usize> Visit for Apply<'_, '_, D> {
+    type Out = ();
+    fn visit<S: Shape>(self, s: S) {
+        match self.ncols {
+            1 => rows::<S, D, 1>(s, self.op, self.x, self.y, 1),
+            2 => rows::<S, D, 2>(s, self.op, self.x, self.y, 2),
+            3 => rows::<S, D, 3>(s, self.op, self.x, self.y, 3),
+            k => rows::<S, D, 0>(s, self.op, self.x, self.y, k),
+        }
+    }
+}
+
+/// The row loop; `K` > 0 fixes the column count at compile time (a register accumulator).
+fn rows<S: Shape, const D: usize, const K: usize>(
+    s: S,
+    op: &CachedNeighbours<'_, D>,
+    x: &[f64],
+    y: &mut [f64],
+    k: usize,
+) {
+    let c = op.config;
+    let pos = c.particles().positions();
+    let m = c.particles().masses();
+    let f = c.pair_factors();
+    let domain = c.domain();
+    let rho = c.density();
+    let list = c.neighbours();
+    let form = op.form;
+    for_each_row(c.par(), y, k, |i, yi| {
+        let xi = pos[i];
+        if K > 0 {
+            let mut acc = [0.0; K];
+            for &j in list.row(i) {
+                let j = j as usize;
+                let w = m[j] * f.weight(s, i, j, domain.distance_sq(&xi, &pos[j]));
+                for (a, &b) in acc.iter_mut().zip(&x[j * K..j * K + K]) {
+                    *a += w * b;
+                }
+            }
+            let sc = form.row_scale(m[i], rho[i]);
+            for (o, a) in yi.iter_mut().zip(acc) {
+                *o = sc * a;
+            }
+        } else {
+            yi.fill(0.0);
+            for &j in list.row(i) {
+                let j = j as usize;
+                let w = m[j] * f.weight(s, i, j, domain.distance_sq(&xi, &pos[j]));
+                super::axpy_row(yi, w, &x[j * k..(j + 1) * k]);
+            }
+            let sc = form.row_scale(m[i], rho[i]);
+            yi.iter_mut().for_each(|v| *v *= sc);
+        }
+    });
+}
+
 impl<const D: usize> LinearOperator for CachedNeighbours<'_, D> {
     fn nrows(&self) -> usize {
         self.config.len()
     }
 
     fn apply(&self, x: &[f64], y: &mut [f64], ncols: usize) {
-        let c = self.config;
-        check_shapes(c.len(), x, y, ncols);
-        let pos = c.particles().positions();
-        let m = c.particles().masses();
-        let h = c.particles().h();
-        let kernel = c.kernel();
-        let domain = c.domain();
-        let rho = c.density();
-        let list = c.neighbours();
-        let form = self.form;
-        for_each_row(c.par(), y, ncols, |i, yi| {
-            yi.fill(0.0);
-            for &j in list.row(i) {
-                let j = j as usize;
-                let r2 = domain.distance_sq(&pos[i], &pos[j]);
-                let w = m[j] * kernel.pair_weight(r2, h[i], h[j]);
-                axpy_row(yi, w, &x[j * ncols..(j + 1) * ncols]);
-            }
-            let s = form.row_scale(m[i], rho[i]);
-            yi.iter_mut().for_each(|v| *v *= s);
-        });
+        check_shapes(self.config.len(), x, y, ncols);
+        dispatch(
+            self.config.kernel(),
+            Apply {
+                op: self,
+                x,
+                y,
+                ncols,
+            },
+        );
     }
 }

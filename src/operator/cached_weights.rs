@@ -1,3 +1,4 @@
+use super::pair::{dispatch, Shape, Visit};
 use super::{check_shapes, Form, LinearOperator};
 use crate::configuration::Configuration;
 use crate::par::{for_each_row, Par};
@@ -18,42 +19,17 @@ impl CachedWeights {
     /// Evaluates and stores the coefficients of `config`'s operator in `form`.
     pub fn new<const D: usize>(config: &Configuration<D>, form: Form) -> Self {
         let list = config.neighbours();
-        let pos = config.particles().positions();
-        let m = config.particles().masses();
-        let h = config.particles().h();
-        let kernel = config.kernel();
-        let domain = config.domain();
-        let rho = config.density();
         let mut values = vec![0.0; list.nnz()];
-        // Fill row by row through the shared row loop: each row owns a contiguous slice.
-        let offsets = list.offsets();
-        let mut rows: Vec<&mut [f64]> = Vec::with_capacity(list.len());
-        let mut rest = values.as_mut_slice();
-        for w in offsets.windows(2) {
-            let (head, tail) = rest.split_at_mut(w[1] - w[0]);
-            rows.push(head);
-            rest = tail;
-        }
-        let fill = |i: usize, out: &mut [f64]| {
-            let s = form.row_scale(m[i], rho[i]);
-            for (o, &j) in out.iter_mut().zip(list.row(i)) {
-                let j = j as usize;
-                let r2 = domain.distance_sq(&pos[i], &pos[j]);
-                *o = s * m[j] * kernel.pair_weight(r2, h[i], h[j]);
-            }
-        };
-        match config.par() {
-            Par::Seq => rows.iter_mut().enumerate().for_each(|(i, r)| fill(i, r)),
-            Par::Rayon => {
-                use rayon::prelude::*;
-                rows.par_iter_mut()
-                    .enumerate()
-                    .with_min_len(crate::par::ROW_CHUNK)
-                    .for_each(|(i, r)| fill(i, r))
-            }
-        }
+        dispatch(
+            config.kernel(),
+            Fill {
+                config,
+                form,
+                values: &mut values,
+            },
+        );
         CachedWeights {
-            offsets: offsets.to_vec(),
+            offsets: list.offsets().to_vec(),
             indices: list.indices().to_vec(),
             values,
             form,
@@ -110,5 +86,50 @@ impl LinearOperator for CachedWeights {
                 }
             }
         });
+    }
+}
+
+/// Evaluates every stored coefficient, rows in parallel (each row owns its slice).
+struct Fill<'a, const D: usize> {
+    config: &'a Configuration<D>,
+    form: Form,
+    values: &'a mut [f64],
+}
+
+impl<const D: usize> Visit for Fill<'_, D> {
+    type Out = ();
+    fn visit<S: Shape>(self, s: S) {
+        let c = self.config;
+        let list = c.neighbours();
+        let pos = c.particles().positions();
+        let m = c.particles().masses();
+        let f = c.pair_factors();
+        let domain = c.domain();
+        let rho = c.density();
+        let form = self.form;
+        let mut rows: Vec<&mut [f64]> = Vec::with_capacity(list.len());
+        let mut rest = self.values;
+        for w in list.offsets().windows(2) {
+            let (head, tail) = rest.split_at_mut(w[1] - w[0]);
+            rows.push(head);
+            rest = tail;
+        }
+        let fill = |i: usize, out: &mut [f64]| {
+            let sc = form.row_scale(m[i], rho[i]);
+            for (o, &j) in out.iter_mut().zip(list.row(i)) {
+                let j = j as usize;
+                *o = sc * m[j] * f.weight(s, i, j, domain.distance_sq(&pos[i], &pos[j]));
+            }
+        };
+        match c.par() {
+            Par::Seq => rows.iter_mut().enumerate().for_each(|(i, r)| fill(i, r)),
+            Par::Rayon => {
+                use rayon::prelude::*;
+                rows.par_iter_mut()
+                    .enumerate()
+                    .with_min_len(crate::par::ROW_CHUNK)
+                    .for_each(|(i, r)| fill(i, r))
+            }
+        }
     }
 }

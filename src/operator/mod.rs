@@ -8,6 +8,7 @@ pub(crate) mod assemble;
 mod cached_neighbours;
 mod cached_weights;
 mod on_the_fly;
+pub(crate) mod pair;
 mod reference;
 
 pub use assemble::{DenseOperator, SparseOperator};
