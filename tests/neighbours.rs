@@ -578,7 +578,7 @@ fn bad_particle_input_is_an_error_value() {
         Err(Error::InvalidParameter { .. })
     ));
     assert!(matches!(
-        "glass".parse::<Arrangement>(),
+        "crystal".parse::<Arrangement>(),
         Err(Error::UnknownName { .. })
     ));
 }
