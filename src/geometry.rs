@@ -16,11 +16,44 @@ use crate::error::{Error, Result};
 /// assert!((d[0] - 0.1).abs() < 1e-15);
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(from = "DomainRepr<D>", into = "DomainRepr<D>")]
 pub struct Domain<const D: usize> {
+    lengths: [f64; D],
+    periodic: [bool; D],
+    /// 1 / L on periodic axes, 0 on open ones: the minimum image without branches.
+    inv_periods: [f64; D],
+}
+
+/// What a box is written as.
+#[derive(Clone, Copy, Serialize, Deserialize)]
+struct DomainRepr<const D: usize> {
     #[serde(with = "serde_arrays")]
     lengths: [f64; D],
     #[serde(with = "serde_arrays")]
     periodic: [bool; D],
+}
+
+impl<const D: usize> From<DomainRepr<D>> for Domain<D> {
+    fn from(r: DomainRepr<D>) -> Self {
+        Domain::build(r.lengths, r.periodic)
+    }
+}
+
+impl<const D: usize> From<Domain<D>> for DomainRepr<D> {
+    fn from(d: Domain<D>) -> Self {
+        DomainRepr {
+            lengths: d.lengths,
+            periodic: d.periodic,
+        }
+    }
+}
+
+/// Rounds to the nearest integer (ties to even) by the 1.5 * 2^52 trick: no library call,
+/// vectorisable; exact for |x| < 2^51.
+#[inline(always)]
+fn round_fast(x: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    (x + SHIFT) - SHIFT
 }
 
 /// Largest |x / L| that is still wrapped: beyond it, floor(x / L) keeps too few digits of x.
@@ -41,15 +74,21 @@ impl<const D: usize> Domain<D> {
                 )));
             }
         }
-        Ok(Domain { lengths, periodic })
+        Ok(Domain::build(lengths, periodic))
+    }
+
+    fn build(lengths: [f64; D], periodic: [bool; D]) -> Self {
+        let inv_periods = std::array::from_fn(|k| if periodic[k] { 1.0 / lengths[k] } else { 0.0 });
+        Domain {
+            lengths,
+            periodic,
+            inv_periods,
+        }
     }
 
     /// The periodic unit box.
     pub fn periodic_unit() -> Self {
-        Domain {
-            lengths: [1.0; D],
-            periodic: [true; D],
-        }
+        Domain::build([1.0; D], [true; D])
     }
 
     /// The box lengths.
@@ -122,23 +161,15 @@ impl<const D: usize> Domain<D> {
         Ok(())
     }
 
-    /// Minimum-image displacement `a - b` (both inside the box on periodic axes).
+    /// Minimum-image displacement `a - b` (both inside the box on periodic axes): on a
+    /// periodic axis `d - L round(d / L)`, which for |d| < L is the branch-free form of "subtract
+    /// L above L/2, add it below -L/2" and, rounding ties to even, exactly antisymmetric.
     #[inline]
     pub fn min_image(&self, a: &[f64; D], b: &[f64; D]) -> [f64; D] {
-        let mut d = [0.0; D];
-        for k in 0..D {
-            let mut x = a[k] - b[k];
-            if self.periodic[k] {
-                let l = self.lengths[k];
-                if x > 0.5 * l {
-                    x -= l;
-                } else if x < -0.5 * l {
-                    x += l;
-                }
-            }
-            d[k] = x;
-        }
-        d
+        std::array::from_fn(|k| {
+            let x = a[k] - b[k];
+            x - self.lengths[k] * round_fast(x * self.inv_periods[k])
+        })
     }
 
     /// Squared minimum-image distance.

@@ -38,6 +38,43 @@ impl<const D: usize> Visit for Apply<'_, '_, D> {
     }
 }
 
+/// Rows up to this long are evaluated in three passes over a stack buffer (squared
+/// distances; kernel, vectorised; sum); longer rows pair by pair.
+const BATCH: usize = 256;
+/// The smaller buffer (2D rows have about 30 entries).
+const SMALL: usize = 64;
+
+/// One row in three passes over a buffer of `B` entries: squared distances over h^2, the
+/// kernel (vectorised), then the weighted sum of the `K` columns.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn batched<S: Shape, const D: usize, const K: usize, const B: usize>(
+    s: S,
+    row: &[u32],
+    xi: &[f64; D],
+    pos: &[[f64; D]],
+    m: &[f64],
+    x: &[f64],
+    domain: &crate::geometry::Domain<D>,
+    ih2: f64,
+) -> [f64; K] {
+    let mut buf = [0.0f64; B];
+    let buf = &mut buf[..row.len()];
+    for (b, &j) in buf.iter_mut().zip(row) {
+        *b = domain.distance_sq(xi, &pos[j as usize]) * ih2;
+    }
+    s.w_batch(buf);
+    let mut acc = [0.0; K];
+    for (&w, &j) in buf.iter().zip(row) {
+        let j = j as usize;
+        let w = m[j] * w;
+        for (a, &b) in acc.iter_mut().zip(&x[j * K..j * K + K]) {
+            *a += w * b;
+        }
+    }
+    acc
+}
+
 /// The row loop; `K` > 0 fixes the column count at compile time (a register accumulator).
 fn rows<S: Shape, const D: usize, const K: usize>(
     s: S,
@@ -56,28 +93,29 @@ fn rows<S: Shape, const D: usize, const K: usize>(
     let form = op.form;
     for_each_row(c.par(), y, k, |i, yi| {
         let xi = pos[i];
-        if K > 0 {
-            let mut acc = [0.0; K];
-            for &j in list.row(i) {
-                let j = j as usize;
-                let w = m[j] * f.weight(s, i, j, domain.distance_sq(&xi, &pos[j]));
-                for (a, &b) in acc.iter_mut().zip(&x[j * K..j * K + K]) {
-                    *a += w * b;
+        let row = list.row(i);
+        let sc = form.row_scale(m[i], rho[i]);
+        match (f.uniform, K > 0 && row.len() <= BATCH) {
+            (Some((norm, ih2)), true) => {
+                // Two buffer sizes, so a short 2D row does not zero a 3D-sized buffer.
+                let acc = if row.len() <= SMALL {
+                    batched::<S, D, K, SMALL>(s, row, &xi, pos, m, x, domain, ih2)
+                } else {
+                    batched::<S, D, K, BATCH>(s, row, &xi, pos, m, x, domain, ih2)
+                };
+                for (o, a) in yi.iter_mut().zip(acc) {
+                    *o = sc * norm * a;
                 }
             }
-            let sc = form.row_scale(m[i], rho[i]);
-            for (o, a) in yi.iter_mut().zip(acc) {
-                *o = sc * a;
+            _ => {
+                yi.fill(0.0);
+                for &j in row {
+                    let j = j as usize;
+                    let w = m[j] * f.weight(s, i, j, domain.distance_sq(&xi, &pos[j]));
+                    super::axpy_row(yi, w, &x[j * k..(j + 1) * k]);
+                }
+                yi.iter_mut().for_each(|v| *v *= sc);
             }
-        } else {
-            yi.fill(0.0);
-            for &j in list.row(i) {
-                let j = j as usize;
-                let w = m[j] * f.weight(s, i, j, domain.distance_sq(&xi, &pos[j]));
-                super::axpy_row(yi, w, &x[j * k..(j + 1) * k]);
-            }
-            let sc = form.row_scale(m[i], rho[i]);
-            yi.iter_mut().for_each(|v| *v *= sc);
         }
     });
 }

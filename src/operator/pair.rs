@@ -10,6 +10,45 @@ use crate::kernel::{Kernel, KernelKind};
 pub(crate) trait Shape: Copy + Send + Sync {
     /// w(sqrt(q2)).
     fn w(self, q2: f64) -> f64;
+
+    /// `q2[k] <- w(q2[k])` for a whole row: a branch-free loop the compiler vectorises.
+    #[inline(always)]
+    fn w_batch(self, q2: &mut [f64]) {
+        for v in q2.iter_mut() {
+            *v = self.w(*v);
+        }
+    }
+}
+
+/// e^x for -708 < x <= 0 without a library call, so loops over it vectorise: x = k ln 2 + r
+/// with |r| <= ln 2 / 2 and k found by the 1.5 * 2^52 rounding trick, e^r by its Taylor
+/// polynomial of degree 12 (truncation below 2e-16 relative), 2^k assembled in the exponent
+/// bits. Within 2 ulp of `f64::exp` on that range.
+#[inline(always)]
+pub(crate) fn exp_nonpositive(x: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let kf = x * std::f64::consts::LOG2_E + SHIFT;
+    let k = kf - SHIFT;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let mut p = 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // k as a two's-complement integer in the low bits of kf; 2^k = (k + 1023) << 52.
+    let ki = kf.to_bits().wrapping_sub(SHIFT.to_bits());
+    let scale = f64::from_bits(ki.wrapping_add(1023) << 52);
+    p * scale
 }
 
 macro_rules! shape {
@@ -22,17 +61,19 @@ macro_rules! shape {
             #[inline(always)]
             fn w(self, $q2: f64) -> f64 {
                 let $s2 = self.support2;
-                if $q2 >= $s2 {
-                    0.0
+                // A select, not a branch: both sides are cheap and side-effect free.
+                let v = $body;
+                if $q2 < $s2 {
+                    v
                 } else {
-                    $body
+                    0.0
                 }
             }
         }
     };
 }
 
-shape!(GaussianShape, |q2, _s2| (-q2).exp());
+shape!(GaussianShape, |q2, _s2| exp_nonpositive(-q2));
 shape!(CubicShape, |q2, _s2| {
     let q = q2.sqrt();
     if q < 1.0 {
@@ -132,5 +173,25 @@ impl PairFactors {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::exp_nonpositive;
+
+    /// Within 2 ulp of the library exp over the whole range the kernels use it on.
+    #[test]
+    fn fast_exp_matches_std_exp() {
+        let mut worst = 0.0f64;
+        let n = 200_000;
+        for k in 0..=n {
+            let x = -700.0 * (k as f64 / n as f64).powi(3);
+            let (a, b) = (exp_nonpositive(x), x.exp());
+            let ulp = b * f64::EPSILON;
+            worst = worst.max((a - b).abs() / ulp);
+        }
+        assert!(worst <= 2.0, "worst error {worst} ulp");
+        assert_eq!(exp_nonpositive(0.0), 1.0);
     }
 }
