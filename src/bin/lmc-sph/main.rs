@@ -4,6 +4,7 @@
 //! and turns errors into messages and exit codes (2 for bad input, 1 for a solver failure).
 //! There is no physics here: every number comes from the library.
 
+mod bench;
 mod config;
 mod operator;
 mod shear;
@@ -35,6 +36,10 @@ enum Command {
     /// The paper's Cartesian shear test (Fig. 1): standard and mass-conserving SPH from the
     /// same start, density errors against time, figures and snapshots.
     Shear(shear::ShearArgs),
+    /// The performance report: memory-bandwidth triad, every stage of a mass-conserving and a
+    /// standard step, one application per operator strategy, 1 and 2 threads, memory per
+    /// particle; printed and written as markdown (docs/benchmarks.md).
+    Bench(bench::BenchArgs),
 }
 
 /// How a subcommand failed: the error and whether it was the input's fault.
@@ -65,6 +70,7 @@ fn main() -> ExitCode {
         Command::Operator(args) => operator::run(&args),
         Command::Solve(args) => solve::run(&args),
         Command::Shear(args) => shear::run(&args),
+        Command::Bench(args) => bench::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,263 @@
+//! The performance report of `lmc-sph bench`: what a step costs, stage by stage, against the
+//! machine's memory bandwidth.
+//!
+//! In one process it measures
+//! 1. a STREAM-style triad ([`triad::triad`]): the machine's GB/s;
+//! 2. one mass-conserving step and one standard step per [`Case`], stage by stage
+//!    ([`stages::measure_step`]);
+//! 3. one operator application per evaluation strategy ([`stages::measure_applications`]);
+//! 4. all of it at every thread count asked for (a rayon pool per count);
+//! 5. the memory each strategy holds ([`stages::memory_rows`]).
+//!
+//! [`run`] executes a [`Plan`] and returns a [`Report`], which renders itself as markdown
+//! ([`Report::to_markdown`]). Nothing here asserts a speed.
+
+pub mod report;
+pub mod stages;
+pub mod triad;
+
+pub use report::{Machine, Report};
+pub use stages::{AppResult, Case, MemoryRow, StepResult};
+pub use triad::TriadResult;
+
+use crate::error::{Error, Result};
+use crate::kernel::KernelKind;
+use crate::precond::PrecondKind;
+use crate::solver::Workspace;
+
+/// What to measure.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// The configurations.
+    pub cases: Vec<Case>,
+    /// Rayon thread counts (each gets its own pool).
+    pub threads: Vec<usize>,
+    /// Entries per triad array.
+    pub triad_len: usize,
+    /// Triad repetitions (best kept).
+    pub triad_reps: usize,
+    /// Repetitions of applications (best kept); 0 picks by size.
+    pub app_reps: usize,
+    /// Repetitions of the cheap stages (tree, lists, density, standard step); 0 picks by size.
+    pub stage_reps: usize,
+    /// Block Jacobi is measured beside ic0 up to this N (its solves are ~5x longer).
+    pub block_jacobi_max_n: usize,
+    /// The quick variant (fewer repetitions).
+    pub quick: bool,
+    /// What was left out of the default plan, and why (printed under the table).
+    pub skipped: Vec<String>,
+}
+
+/// The kernels every case is run with: Gaussian at h = Δ, Wendland C4 at h = 1.2Δ.
+pub const KERNELS: [(KernelKind, f64); 2] =
+    [(KernelKind::Gaussian, 1.0), (KernelKind::WendlandC4, 1.2)];
+
+impl Plan {
+    /// The plan of issue 5: N = 1e4, 1e5, 1e6 in 2D and 1e5 (and 1e6 unless `quick`) in 3D,
+    /// both kernels, unless `dim` or `n` narrow it; `threads` as given (1 and 2 by default).
+    /// Refuses an empty thread list, a zero thread count, an empty or zero N and a dimension
+    /// other than 2 or 3.
+    pub fn new(
+        quick: bool,
+        dim: Option<usize>,
+        n: Option<Vec<usize>>,
+        threads: Vec<usize>,
+    ) -> Result<Self> {
+        if threads.is_empty() || threads.contains(&0) {
+            return Err(Error::invalid(
+                "threads",
+                "give one or more thread counts, each at least 1",
+            ));
+        }
+        let dims: Vec<usize> = match dim {
+            None => vec![2, 3],
+            Some(d @ (2 | 3)) => vec![d],
+            Some(d) => return Err(Error::invalid("dimension", format!("{d} (2 or 3)"))),
+        };
+        if let Some(list) = &n {
+            if list.is_empty() || list.contains(&0) {
+                return Err(Error::invalid(
+                    "n",
+                    "give one or more particle counts, each at least 1",
+                ));
+            }
+        }
+        let mut skipped = Vec::new();
+        let mut cases = Vec::new();
+        for &d in &dims {
+            let sizes = match (&n, d) {
+                (Some(list), _) => list.clone(),
+                (None, 2) => vec![10_000, 100_000, 1_000_000],
+                (None, _) => {
+                    if quick {
+                        skipped.push("3D N = 1e6 (left out by --quick)".to_string());
+                        vec![100_000]
+                    } else {
+                        vec![100_000, 1_000_000]
+                    }
+                }
+            };
+            for &size in &sizes {
+                for (kernel, h_factor) in KERNELS {
+                    cases.push(Case {
+                        dim: d,
+                        n: size,
+                        kernel,
+                        h_factor,
+                    });
+                }
+            }
+        }
+        Ok(Plan {
+            cases,
+            threads,
+            triad_len: 16 << 20,
+            triad_reps: if quick { 3 } else { 5 },
+            app_reps: 0,
+            stage_reps: 0,
+            block_jacobi_max_n: if quick { 10_000 } else { 100_000 },
+            quick,
+            skipped,
+        })
+    }
+}
+
+/// Parses a comma-separated list of particle counts (`1e4,1e5,250000`).
+pub fn parse_counts(s: &str) -> Result<Vec<usize>> {
+    let bad = |item: &str, why: &str| Error::invalid("n", format!("'{item}' {why}"));
+    let list: Result<Vec<usize>> = s
+        .split(',')
+        .map(|item| {
+            let item = item.trim();
+            let n = if let Ok(n) = item.parse::<usize>() {
+                n
+            } else {
+                let f: f64 = item
+                    .parse()
+                    .map_err(|_| bad(item, "is not a particle count"))?;
+                if !(f.is_finite() && f >= 1.0 && f.fract() == 0.0 && f <= 1e9) {
+                    return Err(bad(item, "is not a whole number between 1 and 1e9"));
+                }
+                f as usize
+            };
+            if n == 0 {
+                return Err(bad(item, "must be at least 1"));
+            }
+            Ok(n)
+        })
+        .collect();
+    let list = list?;
+    if list.is_empty() {
+        return Err(Error::invalid("n", "the list is empty"));
+    }
+    Ok(list)
+}
+
+/// Parses a comma-separated list of thread counts (`1,2`).
+pub fn parse_threads(s: &str) -> Result<Vec<usize>> {
+    s.split(',')
+        .map(|item| {
+            let item = item.trim();
+            match item.parse::<usize>() {
+                Ok(0) => Err(Error::invalid("threads", "a thread count must be at least 1")),
+                Ok(k) if k > 1024 => Err(Error::invalid("threads", format!("{k} is too many"))),
+                Ok(k) => Ok(k),
+                Err(_) => Err(Error::invalid(
+                    "threads",
+                    format!("'{item}' is not a thread count"),
+                )),
+            }
+        })
+        .collect()
+}
+
+fn pool(threads: usize) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error::invalid("threads", format!("cannot build a pool: {e}")))
+}
+
+/// Runs `plan`; `progress` hears one line per measurement as it starts.
+pub fn run(plan: &Plan, progress: &mut dyn FnMut(&str)) -> Result<Report> {
+    let pools: Vec<(usize, rayon::ThreadPool)> = plan
+        .threads
+        .iter()
+        .map(|&t| pool(t).map(|p| (t, p)))
+        .collect::<Result<_>>()?;
+    let start = std::time::Instant::now();
+    let mut report = Report::new(plan);
+    for (t, p) in &pools {
+        progress(&format!("triad, {t} thread(s)"));
+        report
+            .triad
+            .push(p.install(|| triad::triad(plan.triad_len, plan.triad_reps, *t)));
+    }
+    for case in &plan.cases {
+        match case.dim {
+            2 => run_case::<2>(plan, *case, &pools, &mut report, progress)?,
+            3 => run_case::<3>(plan, *case, &pools, &mut report, progress)?,
+            d => return Err(Error::invalid("dimension", format!("{d} (2 or 3)"))),
+        }
+    }
+    report.peak_rss_bytes = report::peak_rss_bytes();
+    report.machine.load_at_end = report::load_average();
+    report.wall_seconds = start.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+fn run_case<const D: usize>(
+    plan: &Plan,
+    case: Case,
+    pools: &[(usize, rayon::ThreadPool)],
+    report: &mut Report,
+    progress: &mut dyn FnMut(&str),
+) -> Result<()> {
+    let mut ws = Workspace::new(crate::par::Par::Rayon);
+    // The previous step is solved once, on the largest pool.
+    let (_, big) = pools
+        .iter()
+        .max_by_key(|(t, _)| *t)
+        .expect("at least one pool");
+    progress(&format!("{}: previous step (cold solve)", case.label()));
+    let prep = big.install(|| stages::prepare::<D>(case, &mut ws))?;
+    let reps = match plan.stage_reps {
+        0 => stages::stage_reps(case.n, plan.quick),
+        r => r,
+    };
+    let app_reps = match plan.app_reps {
+        0 if case.n >= 500_000 => 2,
+        0 => 5,
+        r => r,
+    };
+    let mut kinds = vec![PrecondKind::Ic0];
+    if case.n <= plan.block_jacobi_max_n {
+        kinds.push(PrecondKind::BlockJacobi);
+    }
+    let mut memory_done = false;
+    for (t, p) in pools {
+        for &kind in &kinds {
+            progress(&format!("{}: step with {kind}, {t} thread(s)", case.label()));
+            let (step, config, s) =
+                p.install(|| stages::measure_step::<D>(&prep, kind, *t, reps, &mut ws))?;
+            if kind == PrecondKind::Ic0 {
+                if !memory_done {
+                    report.memory.extend(stages::memory_rows(
+                        case,
+                        config.neighbours().nnz(),
+                        s.memory_bytes(),
+                    ));
+                    memory_done = true;
+                }
+                progress(&format!("{}: applications, {t} thread(s)", case.label()));
+                let apps = p.install(|| stages::measure_applications(&config, &s, *t, app_reps));
+                report.apps.extend(apps.into_iter().map(|mut a| {
+                    a.case = case;
+                    a
+                }));
+            }
+            report.steps.push(step);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,556 @@
+//! One mass-conserving step and one standard step, stage by stage; one operator application
+//! per evaluation strategy; the memory each strategy holds.
+//!
+//! The configuration of a case: a perturbed lattice (seed 1) in the periodic unit box, moved
+//! along the exact shear map to T = 1, equal masses 1/N, h = `h_factor` N^(-1/D). A "previous
+//! step" is solved there from xdot = v (CG + ic0 to the tolerance); the particles then move by
+//! dt = 0.01 with that xdot (what the mass-conserving scheme does), and the step measured is the
+//! one at the new positions, its solve warm-started from the previous xdot.
+
+use std::time::Instant;
+
+use serde::Serialize;
+use sprs::CsMat;
+
+use crate::configuration::Configuration;
+use crate::error::{Error, Result};
+use crate::geometry::Domain;
+use crate::kernel::{Kernel, KernelKind};
+use crate::neighbours::{KdTreeSearch, NeighbourList};
+use crate::operator::{CachedWeights, Form, LinearOperator, Strategy};
+use crate::par::{for_each_row, Par};
+use crate::particles::Particles;
+use crate::precond::{self, PrecondKind, PrecondSettings, Preconditioner};
+use crate::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
+use crate::solver::{cg, LinearSystem, SolveStats, SolverOptions, Workspace};
+
+/// One configuration to measure.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Case {
+    /// Spatial dimension (2 or 3).
+    pub dim: usize,
+    /// Number of particles.
+    pub n: usize,
+    /// The kernel.
+    #[serde(serialize_with = "ser_kernel")]
+    pub kernel: KernelKind,
+    /// h in units of the mean spacing.
+    pub h_factor: f64,
+}
+
+fn ser_kernel<S: serde::Serializer>(k: &KernelKind, s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(k.name())
+}
+
+impl Case {
+    /// A short label, e.g. `2D N=1e5 gaussian h=1Δ`.
+    pub fn label(&self) -> String {
+        format!(
+            "{}D {} {} {}Δ",
+            self.dim,
+            fmt_count(self.n),
+            self.kernel.name(),
+            self.h_factor
+        )
+    }
+}
+
+/// `100000` as `1e5`, other counts as they are.
+pub fn fmt_count(n: usize) -> String {
+    let mut m = n;
+    let mut e = 0;
+    while m >= 10 && m % 10 == 0 {
+        m /= 10;
+        e += 1;
+    }
+    if e >= 3 {
+        if m == 1 {
+            format!("1e{e}")
+        } else {
+            format!("{m}e{e}")
+        }
+    } else {
+        n.to_string()
+    }
+}
+
+/// The tolerance of every solve: ||v - A xdot||_2 / ||v||_2 per column.
+pub const RTOL: f64 = 1e-10;
+/// The time step the particles move by between the previous and the measured step.
+pub const DT: f64 = 0.01;
+
+/// The previous step of a case: the configuration the measured step starts from.
+#[derive(Clone, Debug)]
+pub struct Prepared<const D: usize> {
+    /// The case.
+    pub case: Case,
+    /// Positions of the measured step (moved by dt, wrapped).
+    pub positions: Vec<[f64; D]>,
+    /// The fluid velocity at those positions (row-major, D columns).
+    pub v: Vec<f64>,
+    /// The previous step's particle velocity: the warm start.
+    pub xdot_prev: Vec<f64>,
+    /// Iterations of the previous step's solve (CG + ic0 from xdot = v).
+    pub cold_iterations: usize,
+    /// Seconds of that solve (preconditioner setup excluded).
+    pub cold_seconds: f64,
+}
+
+/// Builds the sheared configuration, solves the previous step and moves the particles.
+/// Runs on the current rayon pool.
+pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepared<D>> {
+    if case.dim != D {
+        return Err(Error::invalid(
+            "dimension",
+            format!("case of dimension {} run as {D}", case.dim),
+        ));
+    }
+    let domain = Domain::<D>::periodic_unit();
+    let mut pos = arrange::<D>(Arrangement::Perturbed, case.n, 1)?;
+    shear_map(&mut pos, 1.0)?;
+    domain.wrap_all(&mut pos)?;
+    let kernel = Kernel::new(case.kernel, D)?;
+    let config = Configuration::new(
+        unit_box_particles(pos, case.h_factor)?,
+        domain,
+        kernel,
+        Par::Rayon,
+    )?;
+    let v0 = velocity(config.particles().positions());
+    let weights = CachedWeights::new(&config, Form::Symmetric);
+    let pc = build_pc(&config, &weights, PrecondKind::Ic0)?;
+    let mut x = v0.clone();
+    let (stats, _) = solve(&config, &weights, &*pc, &v0, &mut x, ws)?;
+    let mut moved: Vec<[f64; D]> = config
+        .particles()
+        .positions()
+        .iter()
+        .enumerate()
+        .map(|(i, p)| std::array::from_fn(|k| p[k] + DT * x[i * D + k]))
+        .collect();
+    domain.wrap_all(&mut moved)?;
+    let v = velocity(&moved);
+    Ok(Prepared {
+        case,
+        positions: moved,
+        v,
+        xdot_prev: x,
+        cold_iterations: stats.iterations,
+        cold_seconds: stats.solve_seconds,
+    })
+}
+
+fn velocity<const D: usize>(pos: &[[f64; D]]) -> Vec<f64> {
+    pos.iter().flat_map(|p| shear_velocity(p)).collect()
+}
+
+/// The operator S assembled as a sprs CSR matrix from already computed weights (no kernel
+/// evaluation: the weights are shared by the operator and the preconditioner).
+pub fn sparse_from_weights(w: &CachedWeights) -> CsMat<f64> {
+    let n = w.offsets().len() - 1;
+    CsMat::new(
+        (n, n),
+        w.offsets().to_vec(),
+        w.indices().iter().map(|&j| j as usize).collect(),
+        w.values().to_vec(),
+    )
+}
+
+fn build_pc<const D: usize>(
+    config: &Configuration<D>,
+    weights: &CachedWeights,
+    kind: PrecondKind,
+) -> Result<Box<dyn Preconditioner + Send>> {
+    let pmat = sparse_from_weights(weights);
+    let settings = PrecondSettings::default();
+    let blocks =
+        (kind == PrecondKind::BlockJacobi).then(|| config.spatial_blocks(settings.block_size));
+    precond::build(kind, &pmat, true, blocks, &settings, Par::Rayon)
+}
+
+/// CG on S xdot = b (b_i = m_i rho_i v_i), stopping on ||v - A xdot|| / ||v|| <= [`RTOL`];
+/// returns the statistics and the true residual from a fresh application of S.
+fn solve<const D: usize>(
+    config: &Configuration<D>,
+    s: &CachedWeights,
+    pc: &dyn Preconditioner,
+    v: &[f64],
+    x: &mut [f64],
+    ws: &mut Workspace,
+) -> Result<(SolveStats, f64)> {
+    let n = config.len();
+    let mut b = vec![0.0; n * D];
+    config.symmetric_rhs(v, D, &mut b);
+    let m = config.particles().masses();
+    let rho = config.density();
+    let w: Vec<f64> = (0..n).map(|i| 1.0 / (m[i] * rho[i])).collect();
+    let sys = LinearSystem {
+        op: s,
+        b: &b,
+        ncols: D,
+        weights: Some(&w),
+    };
+    let opts = SolverOptions {
+        rtol: RTOL,
+        max_iter: 20_000,
+        record_history: false,
+        ..Default::default()
+    };
+    let stats = cg(&sys, pc, x, &opts, ws, None)?;
+    Ok((stats, true_residual(s, &b, &w, v, x, D)))
+}
+
+/// max over columns of ||v - A x||_2 / ||v||_2 with A x = (S x)_i / (m_i rho_i).
+fn true_residual(
+    s: &CachedWeights,
+    b: &[f64],
+    w: &[f64],
+    v: &[f64],
+    x: &[f64],
+    k: usize,
+) -> f64 {
+    let mut sx = vec![0.0; x.len()];
+    s.apply(x, &mut sx, k);
+    let mut worst = 0.0f64;
+    for c in 0..k {
+        let (mut rr, mut vv) = (0.0, 0.0);
+        for i in 0..w.len() {
+            let r = (b[i * k + c] - sx[i * k + c]) * w[i];
+            rr += r * r;
+            vv += v[i * k + c] * v[i * k + c];
+        }
+        if vv > 0.0 {
+            worst = worst.max((rr / vv).sqrt());
+        } else if rr > 0.0 {
+            worst = f64::INFINITY;
+        }
+    }
+    worst
+}
+
+/// Seconds of the fastest of `reps` calls.
+pub(crate) fn best_of<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut best = f64::INFINITY;
+    let mut last = None;
+    for _ in 0..reps.max(1) {
+        let t = Instant::now();
+        let out = f();
+        best = best.min(t.elapsed().as_secs_f64());
+        last = Some(std::hint::black_box(out));
+    }
+    (best, last.expect("at least one repetition"))
+}
+
+/// The summation density of a configuration again (the same loop as the configuration's
+/// own: one pass over the neighbour lists), to time the density stage on its own.
+pub fn density_pass<const D: usize>(config: &Configuration<D>) -> Vec<f64> {
+    let x = config.particles().positions();
+    let m = config.particles().masses();
+    let h = config.particles().h();
+    let list = config.neighbours();
+    let domain = config.domain();
+    let kernel = config.kernel();
+    let mut rho = vec![0.0; config.len()];
+    for_each_row(config.par(), &mut rho, 1, |i, out| {
+        out[0] = list
+            .row(i)
+            .iter()
+            .map(|&j| {
+                let j = j as usize;
+                m[j] * kernel.pair_weight(domain.distance_sq(&x[i], &x[j]), h[i], h[j])
+            })
+            .sum();
+    });
+    rho
+}
+
+/// The stages of one step at one thread count.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StepResult {
+    /// The case.
+    pub case: Case,
+    /// Rayon threads.
+    pub threads: usize,
+    /// The preconditioner of the solve.
+    pub precond: String,
+    /// Non-zeros of S (pairs, self included).
+    pub nnz: usize,
+    /// kd-tree build, seconds.
+    pub tree_seconds: f64,
+    /// Neighbour lists, seconds.
+    pub lists_seconds: f64,
+    /// Summation density, seconds.
+    pub density_seconds: f64,
+    /// Weights of S stored (CSR), seconds.
+    pub weights_seconds: f64,
+    /// Preconditioner setup (sprs matrix from the weights + factorisation), seconds.
+    pub precond_seconds: f64,
+    /// Warm-started CG solve (right-hand side included), seconds.
+    pub solve_seconds: f64,
+    /// CG iterations of the warm-started solve.
+    pub iterations: usize,
+    /// Operator applications of that solve.
+    pub applications: usize,
+    /// ||v - A xdot|| / ||v|| after it, from a fresh application.
+    pub true_residual: f64,
+    /// Iterations of the previous step's solve from xdot = v (for comparison).
+    pub cold_iterations: usize,
+    /// Wall time of the whole mass-conserving step: configuration (tree, lists, density),
+    /// weights, preconditioner, solve.
+    pub mc_step_seconds: f64,
+    /// Wall time of a standard step: the configuration (tree, lists, density).
+    pub standard_step_seconds: f64,
+}
+
+impl StepResult {
+    /// Mass-conserving step over standard step.
+    pub fn overhead(&self) -> f64 {
+        self.mc_step_seconds / self.standard_step_seconds
+    }
+
+    /// Seconds per particle of the mass-conserving step.
+    pub fn seconds_per_particle(&self) -> f64 {
+        self.mc_step_seconds / self.case.n as f64
+    }
+}
+
+/// Repetitions of the cheap stages (best of), by size.
+pub fn stage_reps(n: usize, quick: bool) -> usize {
+    match (n, quick) {
+        (0..=20_000, _) => 3,
+        (0..=200_000, false) => 2,
+        _ => 1,
+    }
+}
+
+/// Measures one step of `prep` with `kind` on the current pool; returns the configuration
+/// and the weights of S so that the applications can be measured on them.
+pub fn measure_step<const D: usize>(
+    prep: &Prepared<D>,
+    kind: PrecondKind,
+    threads: usize,
+    reps: usize,
+    ws: &mut Workspace,
+) -> Result<(StepResult, Configuration<D>, CachedWeights)> {
+    let case = prep.case;
+    let domain = Domain::<D>::periodic_unit();
+    let kernel = Kernel::new(case.kernel, D)?;
+    let particles: Particles<D> = unit_box_particles(prep.positions.clone(), case.h_factor)?;
+
+    let (tree_seconds, tree) = best_of(reps, || KdTreeSearch::new(&prep.positions, &domain));
+    let tree = tree?;
+    let (lists_seconds, _) = best_of(reps, || {
+        NeighbourList::build(&tree, &particles, &domain, &kernel, Par::Rayon)
+    });
+    drop(tree);
+    let (standard_step_seconds, _) = best_of(reps, || {
+        Configuration::new(particles.clone(), domain, kernel, Par::Rayon)
+    });
+
+    // The whole mass-conserving step, timed as one sequence.
+    let p = particles.clone();
+    let mut x = prep.xdot_prev.clone();
+    let start = Instant::now();
+    let config = Configuration::new(p, domain, kernel, Par::Rayon)?;
+    let t = Instant::now();
+    let s = CachedWeights::new(&config, Form::Symmetric);
+    let weights_seconds = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let pc = build_pc(&config, &s, kind)?;
+    let precond_seconds = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let (stats, true_residual) = solve(&config, &s, &*pc, &prep.v, &mut x, ws)?;
+    let solve_seconds = t.elapsed().as_secs_f64();
+    let mc_step_seconds = start.elapsed().as_secs_f64();
+    drop(pc);
+
+    let (density_seconds, _) = best_of(reps, || density_pass(&config));
+    let result = StepResult {
+        case,
+        threads,
+        precond: kind.name().to_string(),
+        nnz: config.neighbours().nnz(),
+        tree_seconds,
+        lists_seconds,
+        density_seconds,
+        weights_seconds,
+        precond_seconds,
+        solve_seconds,
+        iterations: stats.iterations,
+        applications: stats.operator_applications,
+        true_residual,
+        cold_iterations: prep.cold_iterations,
+        mc_step_seconds,
+        standard_step_seconds,
+    };
+    Ok((result, config, s))
+}
+
+/// One operator application of one strategy.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AppResult {
+    /// The case.
+    pub case: Case,
+    /// Rayon threads.
+    pub threads: usize,
+    /// The strategy (`on-the-fly`, `cached-neighbours`, `cached-weights`, `sprs-spmv`).
+    pub strategy: String,
+    /// Columns applied at once.
+    pub ncols: usize,
+    /// Seconds of the fastest application.
+    pub seconds: f64,
+    /// Pairs visited per application (nnz of S).
+    pub nnz: usize,
+    /// Bytes the byte model says one application moves (see [`app_bytes`]).
+    pub bytes: usize,
+}
+
+impl AppResult {
+    /// Pairs per second.
+    pub fn interactions_per_second(&self) -> f64 {
+        self.nnz as f64 / self.seconds
+    }
+
+    /// bytes / seconds / 1e9.
+    pub fn gbytes_per_second(&self) -> f64 {
+        self.bytes as f64 / self.seconds / 1e9
+    }
+}
+
+/// The compulsory memory traffic of one application, in bytes (each array streamed once,
+/// the input vector assumed read once thanks to cache reuse between neighbouring rows):
+///
+/// - `cached-weights`: 8 (value) + 4 (u32 index) per nnz, 8 per row offset, x and y
+///   (8 ncols each per row);
+/// - `sprs-spmv`: 8 + 8 (usize index) per nnz, offsets, x and y;
+/// - `cached-neighbours`: 4 per nnz, offsets, positions (8 D), mass, h, density per row, x, y;
+/// - `on-the-fly`: the kd-tree's points and items (8 D + 4 per particle), positions, mass, h,
+///   density, x, y.
+pub fn app_bytes(strategy: &str, n: usize, nnz: usize, dim: usize, ncols: usize) -> usize {
+    let vectors = 2 * 8 * ncols * n;
+    let offsets = 8 * (n + 1);
+    let per_particle = n * (8 * dim + 24);
+    match strategy {
+        "cached-weights" => 12 * nnz + offsets + vectors,
+        "sprs-spmv" => 16 * nnz + offsets + vectors,
+        "cached-neighbours" => 4 * nnz + offsets + per_particle + vectors,
+        _ => n * (8 * dim + 4) + per_particle + vectors,
+    }
+}
+
+/// Measures one application (best of `reps`) of every strategy on the current pool:
+/// the three strategies on the D velocity columns, cached weights and the sprs product
+/// (`sprs::prod::mul_acc_mat_vec_csr`, one column, sequential) on one column.
+pub fn measure_applications<const D: usize>(
+    config: &Configuration<D>,
+    s: &CachedWeights,
+    threads: usize,
+    reps: usize,
+) -> Vec<AppResult> {
+    let case = Case {
+        dim: D,
+        n: config.len(),
+        kernel: config.kernel().kind(),
+        h_factor: config.particles().h()[0] * (config.len() as f64).powf(1.0 / D as f64),
+    };
+    let n = config.len();
+    let nnz = config.neighbours().nnz();
+    let x: Vec<f64> = (0..n * D).map(|k| ((k % 17) as f64) / 17.0).collect();
+    let mut y = vec![0.0; n * D];
+    let mut out = Vec::new();
+    let mut push = |strategy: &str, ncols: usize, seconds: f64| {
+        out.push(AppResult {
+            case,
+            threads,
+            strategy: strategy.to_string(),
+            ncols,
+            seconds,
+            nnz,
+            bytes: app_bytes(strategy, n, nnz, D, ncols),
+        })
+    };
+    for strategy in [Strategy::OnTheFly, Strategy::CachedNeighbours] {
+        let op = config.operator(strategy, Form::Symmetric);
+        let r = if strategy == Strategy::OnTheFly {
+            reps.min(2)
+        } else {
+            reps
+        };
+        let (t, _) = best_of(r, || op.apply(&x, &mut y, D));
+        push(strategy.name(), D, t);
+    }
+    let (t, _) = best_of(reps, || s.apply(&x, &mut y, D));
+    push("cached-weights", D, t);
+    let x1 = &x[..n];
+    let mut y1 = vec![0.0; n];
+    let (t, _) = best_of(reps, || s.apply(x1, &mut y1, 1));
+    push("cached-weights", 1, t);
+    let mat = sparse_from_weights(s);
+    let (t, _) = best_of(reps, || {
+        y1.fill(0.0);
+        sprs::prod::mul_acc_mat_vec_csr(mat.view(), x1, &mut y1[..]);
+    });
+    push("sprs-spmv", 1, t);
+    out
+}
+
+/// Memory held by one strategy (or the whole step), from the sizes of its data structures.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MemoryRow {
+    /// The case.
+    pub case: Case,
+    /// What holds it.
+    pub what: String,
+    /// Bytes.
+    pub bytes: usize,
+}
+
+impl MemoryRow {
+    /// Bytes per particle.
+    pub fn per_particle(&self) -> f64 {
+        self.bytes as f64 / self.case.n as f64
+    }
+}
+
+/// Memory of each strategy and of the whole step, counted from the lengths of the arrays
+/// each one holds (capacity = length here; allocator overhead and the kd-tree's stems
+/// not counted; the kd-tree counted as its points and u32 items):
+///
+/// - particles: positions 8 D, mass 8, h 8, density 8 per particle;
+/// - `on-the-fly`: particles + kd-tree (8 D + 4 per particle);
+/// - `cached-neighbours`: on-the-fly + lists (8 per offset, 4 per nnz);
+/// - `cached-weights`: its own CSR (8 per offset, 12 per nnz) only: an application needs
+///   nothing else;
+/// - `sprs-spmv`: 8 per offset, 16 per nnz;
+/// - step peak: everything alive at once during the preconditioner build: the configuration
+///   (particles, tree, lists), the weights, the sprs copy, the IC(0) factor (8 per offset,
+///   16 per stored lower entry), the CG workspace (4 blocks of N D) and the vectors v, x, b,
+///   weights.
+pub fn memory_rows(case: Case, nnz: usize, weights_bytes: usize) -> Vec<MemoryRow> {
+    let (n, d) = (case.n, case.dim);
+    let particles = n * (8 * d + 24);
+    let tree = n * (8 * d + 4);
+    let lists = 8 * (n + 1) + 4 * nnz;
+    let sprs = 8 * (n + 1) + 16 * nnz;
+    let lower = (nnz - n) / 2 + n;
+    let ic0 = 8 * (n + 1) + 16 * lower;
+    let workspace = 4 * n * d * 8;
+    let vectors = 3 * n * d * 8 + 8 * n;
+    let rows = [
+        ("on-the-fly", particles + tree),
+        ("cached-neighbours", particles + tree + lists),
+        ("cached-weights", weights_bytes),
+        ("sprs-spmv", sprs),
+        (
+            "whole step (peak, ic0)",
+            particles + tree + lists + weights_bytes + sprs + ic0 + workspace + vectors,
+        ),
+    ];
+    rows.into_iter()
+        .map(|(what, bytes)| MemoryRow {
+            case,
+            what: what.to_string(),
+            bytes,
+        })
+        .collect()
+}

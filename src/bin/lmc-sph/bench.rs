@@ -1,0 +1,86 @@
+//! `lmc-sph bench`: the performance report of issue 5 (triad, stages of a step, applications
+//! per strategy, threads, memory), printed and written as markdown.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use lmc_sph::bench::{self, Plan};
+use lmc_sph::error::{Error, Result};
+
+use crate::Failure;
+
+/// Flags of `lmc-sph bench`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Fewer sizes (no 3D N = 1e6) and repetitions: finishes within about two minutes.
+    #[arg(long)]
+    pub quick: bool,
+    /// Only this dimension (2 or 3) [default: both].
+    #[arg(long, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub dim: Option<u8>,
+    /// Particle counts, comma-separated (1e4,1e5,...) [default: 1e4,1e5,1e6 in 2D; 1e5 and,
+    /// unless --quick, 1e6 in 3D].
+    #[arg(long, value_name = "LIST", value_parser = parse_counts)]
+    pub n: Option<Counts>,
+    /// Rayon thread counts, comma-separated.
+    #[arg(long, value_name = "LIST", default_value = "1,2", value_parser = parse_threads)]
+    pub threads: Threads,
+    /// Where the markdown report is written.
+    #[arg(long, value_name = "FILE", default_value = "docs/benchmarks.md")]
+    pub out: PathBuf,
+    /// A markdown file appended verbatim as the peer comparison (written by
+    /// benches/peer/scipy_cg.py) [default: benches/peer/results.md when it exists].
+    #[arg(long, value_name = "FILE")]
+    pub peer: Option<PathBuf>,
+    /// Also write the measurements as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+}
+
+/// A parsed --n list (a newtype so clap keeps it as one value).
+#[derive(Debug, Clone)]
+pub struct Counts(pub Vec<usize>);
+
+/// A parsed --threads list.
+#[derive(Debug, Clone)]
+pub struct Threads(pub Vec<usize>);
+
+fn parse_counts(s: &str) -> Result<Counts> {
+    bench::parse_counts(s).map(Counts)
+}
+
+fn parse_threads(s: &str) -> Result<Threads> {
+    bench::parse_threads(s).map(Threads)
+}
+
+/// Runs the report.
+pub fn run(args: &BenchArgs) -> std::result::Result<(), Failure> {
+    let plan = Plan::new(
+        args.quick,
+        args.dim.map(usize::from),
+        args.n.as_ref().map(|c| c.0.clone()),
+        args.threads.0.clone(),
+    )?;
+    let peer_path = args.peer.clone().or_else(|| {
+        let p = PathBuf::from("benches/peer/results.md");
+        p.exists().then_some(p)
+    });
+    let peer = match &peer_path {
+        Some(p) => Some(std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?),
+        None => None,
+    };
+    let mut report = bench::run(&plan, &mut |line| eprintln!("bench: {line}"))?;
+    report.command = std::env::args().collect::<Vec<_>>().join(" ");
+    report.peer = peer;
+    let md = report.to_markdown();
+    print!("{md}");
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    std::fs::write(&args.out, &md).map_err(|e| Error::io(&args.out, e))?;
+    if let Some(path) = &args.json {
+        lmc_sph::io::write_json(path, &report)?;
+    }
+    eprintln!("bench: wrote {}", args.out.display());
+    Ok(())
+}
