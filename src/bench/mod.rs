@@ -12,6 +12,7 @@
 //! [`run`] executes a [`Plan`] and returns a [`Report`], which renders itself as markdown
 //! ([`Report::to_markdown`]). Nothing here asserts a speed.
 
+pub mod peer;
 pub mod report;
 pub mod stages;
 pub mod triad;
@@ -46,7 +47,14 @@ pub struct Plan {
     pub quick: bool,
     /// What was left out of the default plan, and why (printed under the table).
     pub skipped: Vec<String>,
+    /// 3D cases with at least this N measure their steps on the largest pool only.
+    pub one_pool_3d_from: usize,
+    /// Write each 2D Gaussian case's system here for the scipy comparison ([`peer`]).
+    pub export_peer: Option<std::path::PathBuf>,
 }
+
+/// 3D cases from this N measure their steps on the largest pool only (full plan).
+pub const ONE_POOL_3D_FROM: usize = 1_000_000;
 
 /// The kernels every case is run with: Gaussian at h = Δ, Wendland C4 at h = 1.2Δ.
 pub const KERNELS: [(KernelKind, f64); 2] =
@@ -97,6 +105,22 @@ impl Plan {
                     }
                 }
             };
+            let mut sizes = sizes;
+            if quick && n.is_none() && d == 2 {
+                sizes.retain(|&s| s < 1_000_000);
+                skipped.push(
+                    "2D N = 1e6 (left out by --quick: its steps alone take about three minutes \
+                     on this 2-core machine; run without --quick)"
+                        .to_string(),
+                );
+            }
+            if !quick && d == 3 && sizes.iter().any(|&s| s >= ONE_POOL_3D_FROM) {
+                skipped.push(format!(
+                    "3D N ≥ {}: the steps measured at the most threads only (the 1-thread steps \
+                     would not fit the 15 minutes); applications at every thread count",
+                    stages::fmt_count(ONE_POOL_3D_FROM)
+                ));
+            }
             for &size in &sizes {
                 for (kernel, h_factor) in KERNELS {
                     cases.push(Case {
@@ -118,6 +142,8 @@ impl Plan {
             block_jacobi_max_n: if quick { 10_000 } else { 100_000 },
             quick,
             skipped,
+            one_pool_3d_from: ONE_POOL_3D_FROM,
+            export_peer: None,
         })
     }
 }
@@ -235,8 +261,34 @@ fn run_case<const D: usize>(
         kinds.push(PrecondKind::BlockJacobi);
     }
     let mut memory_done = false;
-    for (t, p) in pools {
+    let mut kept = None;
+    let first = report.steps.len();
+    let max_threads = pools.iter().map(|(t, _)| *t).max().unwrap_or(1);
+    let all_pools = !(D == 3 && case.n >= plan.one_pool_3d_from);
+    // With one pool for the steps, that pool goes first so the others can reuse its
+    // configuration for their applications.
+    let mut order: Vec<&(usize, rayon::ThreadPool)> = pools.iter().collect();
+    if !all_pools {
+        order.sort_by_key(|(t, _)| std::cmp::Reverse(*t));
+    }
+    for (t, p) in order {
+        let steps_here = all_pools || *t == max_threads;
         for &kind in &kinds {
+            if !steps_here {
+                if kind == PrecondKind::Ic0 {
+                    // The applications still run here, on the configuration of the last step.
+                    if let Some((config, s)) = &kept {
+                        progress(&format!("{}: applications, {t} thread(s)", case.label()));
+                        let apps: Vec<AppResult> =
+                            p.install(|| stages::measure_applications(config, s, *t, app_reps));
+                        report.apps.extend(apps.into_iter().map(|mut a| {
+                            a.case = case;
+                            a
+                        }));
+                    }
+                }
+                continue;
+            }
             progress(&format!("{}: step with {kind}, {t} thread(s)", case.label()));
             let (step, config, s) =
                 p.install(|| stages::measure_step::<D>(&prep, kind, *t, reps, &mut ws))?;
@@ -255,8 +307,16 @@ fn run_case<const D: usize>(
                     a.case = case;
                     a
                 }));
+                kept = Some((config, s));
             }
             report.steps.push(step);
+        }
+    }
+    if let (Some(dir), Some((config, s))) = (&plan.export_peer, &kept) {
+        if D == 2 && case.kernel == KernelKind::Gaussian {
+            let sub = dir.join(format!("{}d-n{}", D, case.n));
+            progress(&format!("{}: export to {}", case.label(), sub.display()));
+            peer::export_case(&sub, config, s, &prep, &report.steps[first..])?;
         }
     }
     Ok(())

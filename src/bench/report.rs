@@ -2,14 +2,14 @@
 
 use std::fmt::Write as _;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::stages::{fmt_count, AppResult, Case, MemoryRow, StepResult, DT, RTOL};
 use super::triad::TriadResult;
 use super::Plan;
 
 /// The machine the report was measured on (from `/proc`; "unknown" where unreadable).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Machine {
     /// `model name` of `/proc/cpuinfo`.
     pub cpu: String,
@@ -111,7 +111,7 @@ pub fn format_utc(secs: u64) -> String {
 }
 
 /// Everything one `lmc-sph bench` run measured.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Report {
     /// The machine.
     pub machine: Machine,

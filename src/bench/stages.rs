@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use sprs::CsMat;
 
 use crate::configuration::Configuration;
@@ -25,21 +25,16 @@ use crate::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Ar
 use crate::solver::{cg, LinearSystem, SolveStats, SolverOptions, Workspace};
 
 /// One configuration to measure.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Case {
     /// Spatial dimension (2 or 3).
     pub dim: usize,
     /// Number of particles.
     pub n: usize,
     /// The kernel.
-    #[serde(serialize_with = "ser_kernel")]
     pub kernel: KernelKind,
     /// h in units of the mean spacing.
     pub h_factor: f64,
-}
-
-fn ser_kernel<S: serde::Serializer>(k: &KernelKind, s: S) -> std::result::Result<S::Ok, S::Error> {
-    s.serialize_str(k.name())
 }
 
 impl Case {
@@ -265,7 +260,7 @@ pub fn density_pass<const D: usize>(config: &Configuration<D>) -> Vec<f64> {
 }
 
 /// The stages of one step at one thread count.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StepResult {
     /// The case.
     pub case: Case,
@@ -387,7 +382,7 @@ pub fn measure_step<const D: usize>(
 }
 
 /// One operator application of one strategy.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AppResult {
     /// The case.
     pub case: Case,
@@ -472,7 +467,11 @@ pub fn measure_applications<const D: usize>(
     for strategy in [Strategy::OnTheFly, Strategy::CachedNeighbours] {
         let op = config.operator(strategy, Form::Symmetric);
         let r = if strategy == Strategy::OnTheFly {
-            reps.min(2)
+            if n >= 500_000 {
+                1
+            } else {
+                reps.min(2)
+            }
         } else {
             reps
         };
@@ -495,7 +494,7 @@ pub fn measure_applications<const D: usize>(
 }
 
 /// Memory held by one strategy (or the whole step), from the sizes of its data structures.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MemoryRow {
     /// The case.
     pub case: Case,

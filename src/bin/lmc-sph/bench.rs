@@ -32,6 +32,14 @@ pub struct BenchArgs {
     /// benches/peer/scipy_cg.py) [default: benches/peer/results.md when it exists].
     #[arg(long, value_name = "FILE")]
     pub peer: Option<PathBuf>,
+    /// Write each 2D Gaussian case's system (S.mtx, particles.csv with rho, v and the warm start,
+    /// ours.json) into DIR/<d>d-n<N>/ for benches/peer/scipy_cg.py.
+    #[arg(long, value_name = "DIR")]
+    pub export_peer: Option<PathBuf>,
+    /// Measure nothing: re-render the report from the JSON of an earlier run (written by
+    /// --json), with the current peer file, into --out.
+    #[arg(long, value_name = "FILE.json")]
+    pub render: Option<PathBuf>,
     /// Also write the measurements as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
@@ -55,12 +63,13 @@ fn parse_threads(s: &str) -> Result<Threads> {
 
 /// Runs the report.
 pub fn run(args: &BenchArgs) -> std::result::Result<(), Failure> {
-    let plan = Plan::new(
+    let mut plan = Plan::new(
         args.quick,
         args.dim.map(usize::from),
         args.n.as_ref().map(|c| c.0.clone()),
         args.threads.0.clone(),
     )?;
+    plan.export_peer = args.export_peer.clone();
     let peer_path = args.peer.clone().or_else(|| {
         let p = PathBuf::from("benches/peer/results.md");
         p.exists().then_some(p)
@@ -69,8 +78,20 @@ pub fn run(args: &BenchArgs) -> std::result::Result<(), Failure> {
         Some(p) => Some(std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?),
         None => None,
     };
-    let mut report = bench::run(&plan, &mut |line| eprintln!("bench: {line}"))?;
-    report.command = std::env::args().collect::<Vec<_>>().join(" ");
+    let mut report = match &args.render {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            serde_json::from_str::<bench::Report>(&text).map_err(|e| Error::Parse {
+                path: path.clone(),
+                reason: e.to_string(),
+            })?
+        }
+        None => {
+            let mut r = bench::run(&plan, &mut |line| eprintln!("bench: {line}"))?;
+            r.command = std::env::args().collect::<Vec<_>>().join(" ");
+            r
+        }
+    };
     report.peer = peer;
     let md = report.to_markdown();
     print!("{md}");

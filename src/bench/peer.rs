@@ -1,0 +1,66 @@
+//! The system of a measured step written out for an outside solver (the scipy comparison in
+//! `benches/peer/scipy_cg.py`): S, the particles with rho, v and the warm start, and our own
+//! CG figures on that system.
+
+use std::path::Path;
+
+use serde_json::json;
+
+use super::stages::{sparse_from_weights, Prepared, StepResult};
+use crate::configuration::Configuration;
+use crate::error::Result;
+use crate::io::{create_dir, write_csv, write_json, write_matrix_market, CsvTable};
+use crate::operator::CachedWeights;
+
+/// Writes `dir/S.mtx`, `dir/particles.csv` (id, x.., mass, h, rho, v.., x0_..) and
+/// `dir/ours.json` (our CG + ic0 runs on this system, one per thread count).
+pub fn export_case<const D: usize>(
+    dir: &Path,
+    config: &Configuration<D>,
+    s: &CachedWeights,
+    prep: &Prepared<D>,
+    steps: &[StepResult],
+) -> Result<()> {
+    create_dir(dir)?;
+    write_matrix_market(&dir.join("S.mtx"), &sparse_from_weights(s))?;
+    let axes = &["x", "y", "z"][..D];
+    let mut header = vec!["id".to_string()];
+    header.extend(axes.iter().map(|a| a.to_string()));
+    header.extend(["mass".to_string(), "h".to_string(), "rho".to_string()]);
+    header.extend(axes.iter().map(|a| format!("v{a}")));
+    header.extend(axes.iter().map(|a| format!("x0_{a}")));
+    let p = config.particles();
+    let rows = (0..config.len())
+        .map(|i| {
+            let mut row = vec![i as f64];
+            row.extend_from_slice(&p.positions()[i]);
+            row.extend([p.masses()[i], p.h()[i], config.density()[i]]);
+            row.extend_from_slice(&prep.v[i * D..(i + 1) * D]);
+            row.extend_from_slice(&prep.xdot_prev[i * D..(i + 1) * D]);
+            row
+        })
+        .collect();
+    write_csv(&dir.join("particles.csv"), &CsvTable { header, rows })?;
+    let runs: Vec<_> = steps
+        .iter()
+        .filter(|r| r.precond == "ic0")
+        .map(|r| {
+            json!({
+                "threads": r.threads,
+                "precond_seconds": r.precond_seconds,
+                "solve_seconds": r.solve_seconds,
+                "iterations": r.iterations,
+                "true_residual": r.true_residual,
+            })
+        })
+        .collect();
+    write_json(
+        &dir.join("ours.json"),
+        &json!({
+            "n": config.len(),
+            "label": prep.case.label(),
+            "nnz": config.neighbours().nnz(),
+            "runs": runs,
+        }),
+    )
+}
