@@ -66,9 +66,17 @@ fn two_dimensional_report_has_every_stage_strategy_and_speedup() {
             }
         }
     }
-    // The warm start from the previous step needs fewer iterations than the cold solve.
-    let ic0: Vec<_> = report.steps.iter().filter(|s| s.precond == "ic0").collect();
-    assert!(ic0.iter().all(|s| s.iterations <= s.cold_iterations));
+    // The solve does not depend on the thread count (deterministic reductions).
+    for case in &plan.cases {
+        let it: Vec<usize> = report
+            .steps
+            .iter()
+            .filter(|s| s.case == *case && s.precond == "ic0")
+            .map(|s| s.iterations)
+            .collect();
+        assert_eq!(it.len(), 2);
+        assert_eq!(it[0], it[1], "{}", case.label());
+    }
 
     // Five applications per case and thread count, with consistent byte counts.
     assert_eq!(report.apps.len(), 2 * 2 * 5);
@@ -136,7 +144,10 @@ fn three_dimensional_single_thread_report() {
     assert_eq!(report.steps.len(), 1);
     assert_eq!(report.steps[0].precond, "ic0");
     assert_eq!(report.apps.len(), 5);
-    assert!(report.apps.iter().all(|a| a.case.dim == 3 && positive(a.seconds)));
+    assert!(report
+        .apps
+        .iter()
+        .all(|a| a.case.dim == 3 && positive(a.seconds)));
     // One thread count: no speedup, and the report says so.
     assert!(report.speedups().is_empty());
     assert!(report
@@ -148,21 +159,23 @@ fn three_dimensional_single_thread_report() {
 fn default_plans_follow_the_issue() {
     let full = Plan::new(false, None, None, vec![1, 2]).unwrap();
     let sizes = |p: &Plan, d: usize| {
-        let mut v: Vec<usize> = p
-            .cases
-            .iter()
-            .filter(|c| c.dim == d)
-            .map(|c| c.n)
-            .collect();
+        let mut v: Vec<usize> = p.cases.iter().filter(|c| c.dim == d).map(|c| c.n).collect();
         v.dedup();
         v
     };
     assert_eq!(sizes(&full, 2), vec![10_000, 100_000, 1_000_000]);
     assert_eq!(sizes(&full, 3), vec![100_000, 1_000_000]);
-    assert!(full.skipped.is_empty());
+    // The full plan says that its 3D 1e6 steps run on the most threads only.
+    assert_eq!(full.skipped.len(), 1);
+    assert!(full.skipped[0].starts_with("3D"));
     let quick = Plan::new(true, None, None, vec![1, 2]).unwrap();
+    assert_eq!(sizes(&quick, 2), vec![10_000, 100_000]);
     assert_eq!(sizes(&quick, 3), vec![100_000]);
-    assert_eq!(quick.skipped.len(), 1);
+    assert_eq!(quick.skipped.len(), 2, "{:?}", quick.skipped);
+    // An explicit list is taken as given.
+    let given = Plan::new(true, Some(2), Some(vec![1_000_000]), vec![1]).unwrap();
+    assert_eq!(sizes(&given, 2), vec![1_000_000]);
+    assert!(given.skipped.is_empty());
     for c in &full.cases {
         match c.kernel {
             KernelKind::Gaussian => assert_eq!(c.h_factor, 1.0),

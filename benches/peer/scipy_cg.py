@@ -63,32 +63,48 @@ def true_residual(s, w, b, v, x):
     return np.linalg.norm(r) / np.linalg.norm(v)
 
 
-def solve(s, w, b, v, x0, rtol, m_pc):
-    """CG from x0 until ||v - A x|| / ||v|| <= rtol; returns x, iterations, seconds."""
+class OutOfTime(Exception):
+    pass
+
+
+def solve(s, w, b, v, x0, rtol, m_pc, limit):
+    """CG from x0 until ||v - A x|| / ||v|| <= rtol or `limit` seconds have passed; returns
+    x, iterations, seconds, true residual, whether it was stopped by the time limit."""
     iters = 0
     x = x0.copy()
     tol = rtol
     total = 0.0
+    start = time.perf_counter()
+    last = [x]
 
-    def count(_):
+    def count(xk):
         nonlocal iters
         iters += 1
+        if time.perf_counter() - start > limit:
+            last[0] = xk.copy()
+            raise OutOfTime()
 
     for _attempt in range(4):
         t = time.perf_counter()
-        x, info = spla.cg(s, b, x0=x, rtol=tol, atol=0.0, maxiter=20000, M=m_pc, callback=count)
+        try:
+            x, info = spla.cg(s, b, x0=x, rtol=tol, atol=0.0, maxiter=20000, M=m_pc, callback=count)
+        except OutOfTime:
+            total += time.perf_counter() - t
+            return last[0], iters, total, true_residual(s, w, b, v, last[0]), True
         total += time.perf_counter() - t
         res = true_residual(s, w, b, v, x)
         if res <= rtol or info != 0:
             break
         tol = max(tol * 0.5 * rtol / res, 1e-16)
-    return x, iters, total, res
+    return x, iters, total, res, False
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dir", help="directory written by lmc-sph bench --export-peer")
     ap.add_argument("--rtol", type=float, default=1e-10)
+    ap.add_argument("--time-limit", type=float, default=60.0,
+                    help="stop a solve after this many seconds (the row then gives lower bounds)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results.md"))
     args = ap.parse_args()
 
@@ -108,6 +124,8 @@ def main():
         f"||v − A x||₂/||v||₂ ≤ {args.rtol:g} (measured after the solve, continued if missed). "
         "scipy solves the one non-zero column (v_x = 0 in the shear flow); lmc-sph solves both "
         "columns in one traversal. scipy's sparse products and pyamg run on one thread. "
+        f"A solve still running after {args.time_limit:g} s is stopped: its row gives lower "
+        "bounds (`>`) and its true residual when stopped. "
         "`setup` = preconditioner build; the ratios are scipy's time to solution (setup + solve) "
         "over ours on 1 thread (like for like) and on the most threads measured.",
         "",
@@ -115,6 +133,7 @@ def main():
         "| / ours (1 thr) | / ours (most thr) |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
+    verdicts = []
     for d in cases:
         s, m, rho, v, x0, ours = load(os.path.join(args.dir, d))
         w = 1.0 / (m * rho)
@@ -128,6 +147,8 @@ def main():
                 f"| {r['solve_seconds']:.3f} | {r['iterations']} | {r['true_residual']:.1e} "
                 f"| {tot(r):.3f} | {tot(r) / one:.2f} | {tot(r) / most:.2f} |"
             )
+        best_scipy = float("inf")
+        any_stopped = False
         variants = [("scipy CG, none", None)]
         if pyamg is not None:
             variants.append(("scipy CG + pyamg SA V-cycle", "amg"))
@@ -138,21 +159,39 @@ def main():
                 ml = pyamg.smoothed_aggregation_solver(s, symmetry="symmetric")
                 m_pc = ml.aspreconditioner(cycle="V")
             setup = time.perf_counter() - t
-            solve_s, iters, worst = 0.0, 0, 0.0
+            solve_s, iters, worst, stopped = 0.0, 0, 0.0, False
             for c in range(v.shape[1]):
                 if not np.any(v[:, c]):
                     continue
                 b = m * rho * v[:, c]
-                _, it, sec, res = solve(s, w, b, v[:, c], x0[:, c], args.rtol, m_pc)
+                _, it, sec, res, cut = solve(
+                    s, w, b, v[:, c], x0[:, c], args.rtol, m_pc, args.time_limit
+                )
+                stopped = stopped or cut
                 solve_s += sec
                 iters = max(iters, it)
                 worst = max(worst, res)
             total = setup + solve_s
+            best_scipy = min(best_scipy, total)
+            if stopped:
+                any_stopped = True
+            gt = "> " if stopped else ""
             lines.append(
-                f"| {label} | {name} | {setup:.3f} | {solve_s:.3f} | {iters} | {worst:.1e} "
-                f"| {total:.3f} | {total / one:.2f} | {total / most:.2f} |"
+                f"| {label} | {name}{' (stopped by the time limit)' if stopped else ''} "
+                f"| {setup:.3f} | {gt}{solve_s:.3f} | {gt}{iters} | {worst:.1e} "
+                f"| {gt}{total:.3f} | {gt}{total / one:.2f} | {gt}{total / most:.2f} |"
             )
             print(lines[-1], flush=True)
+        r1, r2 = best_scipy / one, best_scipy / most
+        verdicts.append(
+            f"- {label}: scipy's fastest CG takes {r1:.2f}× our 1-thread time and {r2:.2f}× our "
+            f"{runs[-1]['threads']}-thread time"
+            + (" (at least: a scipy solve was stopped by the time limit)" if any_stopped else "")
+            + " — target (ours ≥ 3× faster at N = 1e6) "
+            + ("**met**" if r2 >= 3.0 else ("**not decided**" if any_stopped else "**missed**"))
+            + (" (this N)" if ours["n"] != 1000000 else "")
+        )
+    lines += ["", "Target: our CG time to solution at least 3× faster than scipy's.", ""] + verdicts
     text = "\n".join(lines) + "\n"
     with open(args.out, "w") as f:
         f.write(text)

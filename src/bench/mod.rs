@@ -185,7 +185,10 @@ pub fn parse_threads(s: &str) -> Result<Vec<usize>> {
         .map(|item| {
             let item = item.trim();
             match item.parse::<usize>() {
-                Ok(0) => Err(Error::invalid("threads", "a thread count must be at least 1")),
+                Ok(0) => Err(Error::invalid(
+                    "threads",
+                    "a thread count must be at least 1",
+                )),
                 Ok(k) if k > 1024 => Err(Error::invalid("threads", format!("{k} is too many"))),
                 Ok(k) => Ok(k),
                 Err(_) => Err(Error::invalid(
@@ -289,7 +292,10 @@ fn run_case<const D: usize>(
                 }
                 continue;
             }
-            progress(&format!("{}: step with {kind}, {t} thread(s)", case.label()));
+            progress(&format!(
+                "{}: step with {kind}, {t} thread(s)",
+                case.label()
+            ));
             let (step, config, s) =
                 p.install(|| stages::measure_step::<D>(&prep, kind, *t, reps, &mut ws))?;
             if kind == PrecondKind::Ic0 {

@@ -246,7 +246,11 @@ impl Report {
                     }
                 }
             }
-            for a in self.apps.iter().filter(|a| a.case == case && a.threads == lo) {
+            for a in self
+                .apps
+                .iter()
+                .filter(|a| a.case == case && a.threads == lo)
+            {
                 if let Some(b) = self.app(&case, hi, &a.strategy, a.ncols) {
                     out.push((
                         case,
@@ -321,7 +325,7 @@ impl Report {
                 s,
                 "| {} | 3 × {} MiB | {} | {} | {:.2} |",
                 t.threads,
-                t.len * 8 >> 20,
+                (t.len * 8) >> 20,
                 t.reps,
                 ms(t.best_seconds),
                 t.gbytes_per_second
@@ -497,10 +501,9 @@ impl Report {
         match largest_2d {
             Some(c) => {
                 let tag = format!("{} ({hi} thr)", c.label());
-                if let (Some(cw), Some(tg)) = (
-                    self.app(&c, hi, "cached-weights", 2),
-                    self.triad_gbps(hi),
-                ) {
+                if let (Some(cw), Some(tg)) =
+                    (self.app(&c, hi, "cached-weights", 2), self.triad_gbps(hi))
+                {
                     let pct = 100.0 * cw.gbytes_per_second() / tg;
                     out.push(format!(
                         "Cached-weights application ≥ 60 % of the triad bound, {tag}: {:.2} GB/s \
@@ -526,7 +529,9 @@ impl Report {
                     ));
                 }
             }
-            None => out.push("No 2D Gaussian case was run: the application targets are not judged.".into()),
+            None => out.push(
+                "No 2D Gaussian case was run: the application targets are not judged.".into(),
+            ),
         }
         for n in [100_000, 1_000_000] {
             match self
@@ -599,12 +604,14 @@ impl Report {
                 verdict(worst.4 >= 1.7)
             ));
         }
-        if self.peer.is_none() {
-            out.push(
-                "Our CG ≥ 3× faster than scipy's: see benches/peer (not included in this run)."
-                    .into(),
-            );
-        }
+        out.push(if self.peer.is_none() {
+            "Our CG ≥ 3× faster than scipy's: see benches/peer (not included in this report)."
+                .into()
+        } else {
+            "Our CG ≥ 3× faster than scipy's: see the peer comparison below (run separately by \
+             benches/peer/scipy_cg.py on systems this run exported)."
+                .into()
+        });
         out
     }
 }

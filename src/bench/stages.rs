@@ -54,7 +54,7 @@ impl Case {
 pub fn fmt_count(n: usize) -> String {
     let mut m = n;
     let mut e = 0;
-    while m >= 10 && m % 10 == 0 {
+    while m >= 10 && m.is_multiple_of(10) {
         m /= 10;
         e += 1;
     }
@@ -136,7 +136,7 @@ pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepare
 }
 
 fn velocity<const D: usize>(pos: &[[f64; D]]) -> Vec<f64> {
-    pos.iter().flat_map(|p| shear_velocity(p)).collect()
+    pos.iter().flat_map(shear_velocity).collect()
 }
 
 /// The operator S assembled as a sprs CSR matrix from already computed weights (no kernel
@@ -196,14 +196,7 @@ fn solve<const D: usize>(
 }
 
 /// max over columns of ||v - A x||_2 / ||v||_2 with A x = (S x)_i / (m_i rho_i).
-fn true_residual(
-    s: &CachedWeights,
-    b: &[f64],
-    w: &[f64],
-    v: &[f64],
-    x: &[f64],
-    k: usize,
-) -> f64 {
+fn true_residual(s: &CachedWeights, b: &[f64], w: &[f64], v: &[f64], x: &[f64], k: usize) -> f64 {
     let mut sx = vec![0.0; x.len()];
     s.apply(x, &mut sx, k);
     let mut worst = 0.0f64;

@@ -28,10 +28,10 @@ pub struct BenchArgs {
     /// Where the markdown report is written.
     #[arg(long, value_name = "FILE", default_value = "docs/benchmarks.md")]
     pub out: PathBuf,
-    /// A markdown file appended verbatim as the peer comparison (written by
-    /// benches/peer/scipy_cg.py) [default: benches/peer/results.md when it exists].
+    /// Markdown files appended verbatim at the end (repeatable): the peer comparison written
+    /// by benches/peer/scipy_cg.py, notes [default: benches/peer/results.md when it exists].
     #[arg(long, value_name = "FILE")]
-    pub peer: Option<PathBuf>,
+    pub append: Vec<PathBuf>,
     /// Write each 2D Gaussian case's system (S.mtx, particles.csv with rho, v and the warm start,
     /// ours.json) into DIR/<d>d-n<N>/ for benches/peer/scipy_cg.py.
     #[arg(long, value_name = "DIR")]
@@ -70,14 +70,18 @@ pub fn run(args: &BenchArgs) -> std::result::Result<(), Failure> {
         args.threads.0.clone(),
     )?;
     plan.export_peer = args.export_peer.clone();
-    let peer_path = args.peer.clone().or_else(|| {
+    let mut paths = args.append.clone();
+    if paths.is_empty() {
         let p = PathBuf::from("benches/peer/results.md");
-        p.exists().then_some(p)
-    });
-    let peer = match &peer_path {
-        Some(p) => Some(std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?),
-        None => None,
-    };
+        if p.exists() {
+            paths.push(p);
+        }
+    }
+    let mut appended = Vec::new();
+    for p in &paths {
+        appended.push(std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?);
+    }
+    let peer = (!appended.is_empty()).then(|| appended.join("\n"));
     let mut report = match &args.render {
         Some(path) => {
             let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
