@@ -105,9 +105,10 @@ fn aligned_lattice_keeps_the_density_in_both_schemes() {
         let e0 = at(&r, scheme, 0.0).max_abs;
         let e1 = at(&r, scheme, 1.0).max_abs;
         eprintln!("{scheme}: {e0:e} -> {e1:e}");
-        // Sliding columns of spacing 1/50 with h = 1/sqrt(4000) change the density by the
-        // column-offset dependence of the lattice sum, far below the glass case's order one.
-        assert!(e1 < 0.05, "{scheme}: max |rho - 1| = {e1}");
+        // Columns slide rigidly: the density changes only through the dependence of the
+        // lattice sum on the offsets between neighbouring columns, which stays within a factor
+        // of two of the initial (lattice-sum) error, against the glass's growth by 100x.
+        assert!(e1 <= 2.0 * e0, "{scheme}: max |rho - 1| went {e0} -> {e1}");
     }
 }
 
