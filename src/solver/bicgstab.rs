@@ -31,19 +31,14 @@ pub fn bicgstab(
     let (mut coef, mut coef2, mut d1, mut d2, mut norms) = (z(k), z(k), z(k), z(k), z(k));
     let mut half = vec![false; k];
 
-    t.residual(x, r);
-    red.norm(r, w, &mut norms);
-    let mut done = t.update(&norms);
-    if let Some(reason) = t.record() {
-        return t.finish(reason, x);
-    }
+    let mut done = match t.start(x, r, red, &mut norms) {
+        Ok(done) => done,
+        Err(reason) => return t.finish(reason, x),
+    };
     loop {
         if done {
-            if t.check_true(x, r, red) {
-                return t.finish(StopReason::Converged, x);
-            }
-            if t.stats.iterations >= opts.max_iter {
-                return t.finish(StopReason::MaxIterations, x);
+            if let Some(reason) = t.confirm(x, r, red) {
+                return t.finish(reason, x);
             }
         }
         // (Re)start: shadow residual = r, p = v = 0.

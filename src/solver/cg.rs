@@ -36,19 +36,14 @@ pub fn cg(
     let mut norms = vec![0.0; k];
 
     // Outer loop: restart from the fresh residual if the recurrence converged falsely.
-    t.residual(x, r);
-    red.norm(r, sys.weights, &mut norms);
-    let mut done = t.update(&norms);
-    if let Some(reason) = t.record() {
-        return t.finish(reason, x);
-    }
+    let mut done = match t.start(x, r, red, &mut norms) {
+        Ok(done) => done,
+        Err(reason) => return t.finish(reason, x),
+    };
     loop {
         if done {
-            if t.check_true(x, r, red) {
-                return t.finish(StopReason::Converged, x);
-            }
-            if t.stats.iterations >= opts.max_iter {
-                return t.finish(StopReason::MaxIterations, x);
+            if let Some(reason) = t.confirm(x, r, red) {
+                return t.finish(reason, x);
             }
         }
         // (Re)start: z = M^-1 r, p = z.

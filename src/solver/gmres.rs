@@ -42,19 +42,14 @@ pub fn gmres(
     let mut norms = vec![0.0; k];
     let hidx = |c: usize, i: usize, j: usize| c * (m + 1) * m + j * (m + 1) + i;
 
-    t.residual(x, r);
-    red.norm(r, w, &mut norms);
-    let mut done = t.update(&norms);
-    if let Some(reason) = t.record() {
-        return t.finish(reason, x);
-    }
+    let mut done = match t.start(x, r, red, &mut norms) {
+        Ok(done) => done,
+        Err(reason) => return t.finish(reason, x),
+    };
     loop {
         if done {
-            if t.check_true(x, r, red) {
-                return t.finish(StopReason::Converged, x);
-            }
-            if t.stats.iterations >= opts.max_iter {
-                return t.finish(StopReason::MaxIterations, x);
+            if let Some(reason) = t.confirm(x, r, red) {
+                return t.finish(reason, x);
             }
             red.norm(r, w, &mut norms);
         }

@@ -41,19 +41,14 @@ pub fn minres(
         let mut rnorm0 = z(k);
         // Inner tolerance factor: tightened when the recurrence claims more than is true.
         let mut factor = 1.0;
-        t.residual(x, &mut r1);
-        red.norm(&r1, sys.weights, &mut norms);
-        let mut done = t.update(&norms);
-        if let Some(reason) = t.record() {
-            return reason;
-        }
+        let mut done = match t.start(x, &mut r1, red, &mut norms) {
+            Ok(done) => done,
+            Err(reason) => return reason,
+        };
         loop {
             if done {
-                if t.check_true(x, &mut r1, red) {
-                    return StopReason::Converged;
-                }
-                if t.stats.iterations >= opts.max_iter {
-                    return StopReason::MaxIterations;
+                if let Some(reason) = t.confirm(x, &mut r1, red) {
+                    return reason;
                 }
                 factor *= 0.1;
             }

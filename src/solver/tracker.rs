@@ -179,6 +179,43 @@ impl<'s, 'm> Tracker<'s, 'm> {
         true
     }
 
+    /// The start of every method: r = b - Op x, its norms, the retired columns and the first
+    /// history entry. Ok(true) when every column already meets its target; Err(reason) when
+    /// the monitor stops the solve or the residual is not finite.
+    pub fn start(
+        &mut self,
+        x: &[f64],
+        r: &mut [f64],
+        reducer: &mut Reducer,
+        norms: &mut [f64],
+    ) -> std::result::Result<bool, StopReason> {
+        self.residual(x, r);
+        reducer.norm(r, self.sys.weights, norms);
+        let done = self.update(norms);
+        match self.record() {
+            Some(reason) => Err(reason),
+            None => Ok(done),
+        }
+    }
+
+    /// After a recurrence claims convergence: Some(Converged) if the fresh residual confirms
+    /// it, Some(MaxIterations) if it does not and the cap is reached, None to restart from the
+    /// fresh residual now in `r` (the columns that missed are active again).
+    pub fn confirm(
+        &mut self,
+        x: &[f64],
+        r: &mut [f64],
+        reducer: &mut Reducer,
+    ) -> Option<StopReason> {
+        if self.check_true(x, r, reducer) {
+            Some(StopReason::Converged)
+        } else if self.stats.iterations >= self.opts.max_iter {
+            Some(StopReason::MaxIterations)
+        } else {
+            None
+        }
+    }
+
     /// Fresh residual r = b - Op x in the weighted norm: true when every column meets its
     /// target. Re-activates the columns that do not (false convergence of a recurrence).
     pub fn check_true(&mut self, x: &[f64], r: &mut [f64], reducer: &mut Reducer) -> bool {
