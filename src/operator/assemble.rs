@@ -10,14 +10,7 @@ use crate::par::{for_each_row, Par};
 
 /// Assembles the operator as a sprs CSR matrix (same coefficients as [`CachedWeights`]).
 pub(crate) fn sparse<const D: usize>(config: &Configuration<D>, form: Form) -> CsMat<f64> {
-    let w = CachedWeights::new(config, form);
-    let n = config.len();
-    CsMat::new(
-        (n, n),
-        w.offsets().to_vec(),
-        w.indices().iter().map(|&j| j as usize).collect(),
-        w.values().to_vec(),
-    )
+    CachedWeights::new(config, form).to_csr()
 }
 
 /// Assembles the operator densely.

@@ -37,6 +37,17 @@ impl CachedWeights {
         }
     }
 
+    /// The same coefficients as a sprs CSR matrix (usize indices).
+    pub fn to_csr(&self) -> sprs::CsMat<f64> {
+        let n = self.offsets.len() - 1;
+        sprs::CsMat::new(
+            (n, n),
+            self.offsets.clone(),
+            self.indices.iter().map(|&j| j as usize).collect(),
+            self.values.clone(),
+        )
+    }
+
     /// Which form the stored coefficients are of.
     pub fn form(&self) -> Form {
         self.form

@@ -6,7 +6,7 @@ use std::time::Instant;
 use super::{krylov, LinearSystem, Method, SolveStats, SolverOptions, StopReason, Workspace};
 use crate::configuration::Configuration;
 use crate::error::{check_finite, check_len, Error, Result};
-use crate::operator::{Form, Strategy};
+use crate::operator::{CachedWeights, Form, LinearOperator, Strategy};
 use crate::par::{for_each_row, Par};
 use crate::precond::{self, Exact, PrecondKind, PrecondSettings, Preconditioner, RebuildPolicy};
 
@@ -184,14 +184,26 @@ impl VelocitySolver {
                 self.first_iters,
                 self.last_iters,
             );
+        // One evaluation of the weights serves both the cached-weights operator and the
+        // matrix the preconditioner is built from.
+        let needs_pmat = rebuild && self.cfg.precond != PrecondKind::None;
+        let weights = (needs_pmat || self.cfg.strategy == Strategy::CachedWeights)
+            .then(|| CachedWeights::new(config, form));
         if rebuild {
-            self.pc = Some(self.build_preconditioner(config, form)?);
+            let pmat = weights
+                .as_ref()
+                .filter(|_| needs_pmat)
+                .map(CachedWeights::to_csr);
+            self.pc = Some(self.build_preconditioner(config, form, pmat)?);
             self.built_for = n;
             self.solves_since_build = 0;
             setup = setup_start.elapsed().as_secs_f64();
         }
         self.prepare_rhs(config, v, ncols, form);
-        let op = config.operator(self.cfg.strategy, form);
+        let op: Box<dyn LinearOperator + '_> = match weights {
+            Some(w) if self.cfg.strategy == Strategy::CachedWeights => Box::new(w),
+            _ => config.operator(self.cfg.strategy, form),
+        };
         let pc = self.pc.as_deref().expect("built above");
         let sys = LinearSystem {
             op: &*op,
@@ -260,11 +272,12 @@ impl VelocitySolver {
         &self,
         config: &Configuration<D>,
         form: Form,
+        pmat: Option<sprs::CsMat<f64>>,
     ) -> Result<Box<dyn Preconditioner + Send>> {
         if self.cfg.precond == PrecondKind::None {
             return Ok(Box::new(precond::Identity));
         }
-        let pmat = config.assemble_sparse(form);
+        let pmat = pmat.unwrap_or_else(|| config.assemble_sparse(form));
         let blocks = (self.cfg.precond == PrecondKind::BlockJacobi)
             .then(|| config.spatial_blocks(self.cfg.settings.block_size));
         precond::build(
