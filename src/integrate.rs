@@ -185,14 +185,7 @@ impl fmt::Display for Method {
 impl FromStr for Method {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        Method::ALL
-            .into_iter()
-            .find(|m| m.name() == s)
-            .ok_or_else(|| Error::UnknownName {
-                what: "integrator",
-                name: s.to_string(),
-                expected: Method::ALL.map(|m| m.name()).join(", "),
-            })
+        crate::error::parse_name("integrator", s, &Method::ALL, Method::name)
     }
 }
 

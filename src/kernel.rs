@@ -63,14 +63,7 @@ impl fmt::Display for KernelKind {
 impl FromStr for KernelKind {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        KernelKind::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| Error::UnknownName {
-                what: "kernel",
-                name: s.to_string(),
-                expected: KernelKind::ALL.map(|k| k.name()).join(", "),
-            })
+        crate::error::parse_name("kernel", s, &KernelKind::ALL, KernelKind::name)
     }
 }
 

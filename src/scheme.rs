@@ -54,14 +54,7 @@ impl fmt::Display for SchemeKind {
 impl FromStr for SchemeKind {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        SchemeKind::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| Error::UnknownName {
-                what: "scheme",
-                name: s.into(),
-                expected: "standard, mass-conserving".into(),
-            })
+        crate::error::parse_name("scheme", s, &SchemeKind::ALL, SchemeKind::name)
     }
 }
 

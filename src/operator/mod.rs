@@ -111,14 +111,7 @@ impl fmt::Display for Strategy {
 impl FromStr for Strategy {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        Strategy::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| Error::UnknownName {
-                what: "operator strategy",
-                name: s.to_string(),
-                expected: Strategy::ALL.map(|k| k.name()).join(", "),
-            })
+        crate::error::parse_name("operator strategy", s, &Strategy::ALL, Strategy::name)
     }
 }
 

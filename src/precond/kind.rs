@@ -79,14 +79,7 @@ impl fmt::Display for PrecondKind {
 impl FromStr for PrecondKind {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        PrecondKind::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| Error::UnknownName {
-                what: "preconditioner",
-                name: s.to_string(),
-                expected: PrecondKind::ALL.map(|k| k.name()).join(", "),
-            })
+        crate::error::parse_name("preconditioner", s, &PrecondKind::ALL, PrecondKind::name)
     }
 }
 

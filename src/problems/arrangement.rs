@@ -51,14 +51,7 @@ impl fmt::Display for Arrangement {
 impl FromStr for Arrangement {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        Arrangement::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| Error::UnknownName {
-                what: "arrangement",
-                name: s.to_string(),
-                expected: Arrangement::ALL.map(|k| k.name()).join(", "),
-            })
+        crate::error::parse_name("arrangement", s, &Arrangement::ALL, Arrangement::name)
     }
 }
 

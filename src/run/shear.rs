@@ -456,7 +456,11 @@ fn time_loop<const D: usize>(
         while t < target - eps {
             let mut dt = cfg.dt;
             if let Some(c) = cfg.courant {
-                let hmin = scheme_h_min(scheme, x);
+                let hmin = scheme
+                    .smoothing_lengths()
+                    .iter()
+                    .copied()
+                    .fold(f64::MAX, f64::min);
                 dt = crate::integrate::cfl_dt(c, hmin, scheme.particle_velocity(), D, cfg.dt)?;
             }
             let land = t + dt >= target - eps;
@@ -475,15 +479,6 @@ fn time_loop<const D: usize>(
     run.solves = SolveSummary::of(&run.records);
     run.seconds = start.elapsed().as_secs_f64();
     Ok(run)
-}
-
-fn scheme_h_min<const D: usize>(_scheme: &Scheme<D>, _x: &[f64]) -> f64 {
-    // Constant h in the shear test: the first particle's is every particle's.
-    _scheme
-        .smoothing_lengths()
-        .iter()
-        .copied()
-        .fold(f64::MAX, f64::min)
 }
 
 /// Evaluates the scheme at the output time (for the mass-conserving scheme a solve, warm

@@ -121,14 +121,7 @@ impl fmt::Display for Method {
 impl FromStr for Method {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        Method::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| Error::UnknownName {
-                what: "solver",
-                name: s.to_string(),
-                expected: Method::ALL.map(|k| k.name()).join(", "),
-            })
+        crate::error::parse_name("solver", s, &Method::ALL, Method::name)
     }
 }
 
