@@ -41,7 +41,7 @@ pub struct Configuration<const D: usize> {
 impl<const D: usize> Configuration<D> {
     /// Wraps the particles into the box and builds the tree, the lists and the density.
     ///
-    /// Errors: a kernel of another dimension, a support (kappa * h_max) too large for a periodic
+    /// Errors: a kernel of another dimension, more than (2^31 - 1) / D particles, a support (kappa * h_max) too large for a periodic
     /// axis, a particle that cannot be wrapped, a tree that cannot be built.
     pub fn new(
         mut particles: Particles<D>,
@@ -56,6 +56,16 @@ impl<const D: usize> Configuration<D> {
                     "{} is normalised for {} dimensions, the particles have {D}",
                     kernel.name(),
                     kernel.dim()
+                ),
+            ));
+        }
+        // Neighbour indices are u32, and the AVX2 loops gather with i32 offsets j * D.
+        if particles.len() * D >= 1 << 31 {
+            return Err(Error::invalid(
+                "particles",
+                format!(
+                    "{} particles in {D}D: at most (2^31 - 1) / {D}",
+                    particles.len()
                 ),
             ));
         }

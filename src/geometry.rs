@@ -172,6 +172,12 @@ impl<const D: usize> Domain<D> {
         })
     }
 
+    /// The lengths and the inverse periods (1 / L periodic, 0 open) that [`Self::min_image`]
+    /// computes with, for loops that redo it lane-wise.
+    pub(crate) fn image_factors(&self) -> (&[f64; D], &[f64; D]) {
+        (&self.lengths, &self.inv_periods)
+    }
+
     /// Squared minimum-image distance.
     #[inline]
     pub fn distance_sq(&self, a: &[f64; D], b: &[f64; D]) -> f64 {

@@ -40,6 +40,7 @@ pub mod problems;
 pub mod rng;
 pub mod run;
 pub mod scheme;
+pub mod simd;
 pub mod solver;
 
 /// The types most programs need.

@@ -20,6 +20,29 @@ pub enum Par {
 /// Rows handed to one rayon task: large enough to amortise scheduling.
 pub(crate) const ROW_CHUNK: usize = 512;
 
+/// Runs `f(first, block)` for consecutive blocks of [`ROW_CHUNK`] rows of `out` (rows of
+/// `width` entries; `first` is the index of the block's first row). The same blocks whatever
+/// `par`, so a loop that calls a non-inlined kernel once per block (see [`crate::simd`])
+/// costs one call per block, not per row.
+pub(crate) fn for_each_block<F>(par: Par, out: &mut [f64], width: usize, f: F)
+where
+    F: Fn(usize, &mut [f64]) + Sync + Send,
+{
+    if width == 0 {
+        return;
+    }
+    match par {
+        Par::Seq => out
+            .chunks_mut(width * ROW_CHUNK)
+            .enumerate()
+            .for_each(|(c, block)| f(c * ROW_CHUNK, block)),
+        Par::Rayon => out
+            .par_chunks_mut(width * ROW_CHUNK)
+            .enumerate()
+            .for_each(|(c, block)| f(c * ROW_CHUNK, block)),
+    }
+}
+
 /// Runs `f(i, out_row)` for every row `i` of `out` (rows of `width` entries).
 pub(crate) fn for_each_row<F>(par: Par, out: &mut [f64], width: usize, f: F)
 where

@@ -1,7 +1,7 @@
 use super::pair::{dispatch, Shape, Visit};
 use super::{check_shapes, Form, LinearOperator};
 use crate::configuration::Configuration;
-use crate::par::for_each_row;
+use crate::par::for_each_block;
 
 /// Matrix-free with the neighbour lists kept: the kernel is re-evaluated in every application,
 /// so memory is one u32 per pair and nothing depends on stored weights.
@@ -24,32 +24,34 @@ struct Apply<'a, 'c, const D: usize> {
     x: &'a [f64],
     y: &'a mut [f64],
     ncols: usize,
+    /// Whether the AVX2 build may run (see [`crate::simd`]).
+    wide: bool,
 }
 
 impl<const D: usize> Visit for Apply<'_, '_, D> {
     type Out = ();
     fn visit<S: Shape>(self, s: S) {
-        match self.ncols {
-            1 => rows::<S, D, 1>(s, self.op, self.x, self.y, 1),
-            2 => rows::<S, D, 2>(s, self.op, self.x, self.y, 2),
-            3 => rows::<S, D, 3>(s, self.op, self.x, self.y, 3),
-            k => rows::<S, D, 0>(s, self.op, self.x, self.y, k),
-        }
+        let (op, x, k, wide) = (self.op, self.x, self.ncols, self.wide);
+        for_each_block(op.config.par(), self.y, k, |first, y| match k {
+            1 => rows::<S, D, 1>(wide, s, op, x, y, first, 1),
+            2 => rows::<S, D, 2>(wide, s, op, x, y, first, 2),
+            3 => rows::<S, D, 3>(wide, s, op, x, y, first, 3),
+            k => rows::<S, D, 0>(wide, s, op, x, y, first, k),
+        });
     }
 }
 
-/// Rows up to this long are evaluated in three passes over a stack buffer (squared
-/// distances; kernel, vectorised; sum); longer rows pair by pair.
+/// Rows up to this long are evaluated in passes over a stack buffer (squared distances;
+/// kernel; masses; sum), each vectorised but the sum; longer rows pair by pair.
 const BATCH: usize = 256;
-/// The smaller buffer (2D rows have about 30 entries).
-const SMALL: usize = 64;
 
-/// One row in three passes over a buffer of `B` entries: squared distances over h^2, the
-/// kernel (vectorised), then the weighted sum of the `K` columns.
+/// One row in passes over `buf` (the row's length): squared distances over h^2, the kernel,
+/// times the masses, then the weighted sum of the `K` columns.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn batched<S: Shape, const D: usize, const K: usize, const B: usize>(
+fn batched<const WIDE: bool, S: Shape, const D: usize, const K: usize>(
     s: S,
+    buf: &mut [f64],
     row: &[u32],
     xi: &[f64; D],
     pos: &[[f64; D]],
@@ -58,29 +60,75 @@ fn batched<S: Shape, const D: usize, const K: usize, const B: usize>(
     domain: &crate::geometry::Domain<D>,
     ih2: f64,
 ) -> [f64; K] {
-    let mut buf = [0.0f64; B];
-    let buf = &mut buf[..row.len()];
-    for (b, &j) in buf.iter_mut().zip(row) {
-        *b = domain.distance_sq(xi, &pos[j as usize]) * ih2;
+    #[cfg(target_arch = "x86_64")]
+    if WIDE {
+        // SAFETY: WIDE is true only inside the AVX2 build (checked at run time); a list's
+        // indices are below N (`NeighbourList::build` indexes the positions with each), and
+        // N * D < 2^31 (checked by `Configuration::new`).
+        unsafe { crate::simd::row_q2_avx2(domain, xi, pos, row, ih2, buf) };
+    } else {
+        crate::simd::row_q2(domain, xi, pos, row, ih2, buf);
     }
-    s.w_batch(buf);
-    let mut acc = [0.0; K];
-    for (&w, &j) in buf.iter().zip(row) {
+    #[cfg(not(target_arch = "x86_64"))]
+    crate::simd::row_q2(domain, xi, pos, row, ih2, buf);
+    if WIDE {
+        // SAFETY: as above.
+        unsafe {
+            s.w_batch_wide(buf);
+            #[cfg(target_arch = "x86_64")]
+            crate::simd::gather_mul_avx2(m, row, buf);
+        }
+    } else {
+        s.w_batch(buf);
+        crate::simd::gather_mul(m, row, buf);
+    }
+    // Four partial sums (entry b goes to sum b mod 4), added in a fixed order at the end: the
+    // same order for every K and every run, and four independent chains instead of one
+    // latency-bound one.
+    let mut acc = [[0.0; K]; LANES];
+    let mut chunks = buf.chunks_exact(LANES).zip(row.chunks_exact(LANES));
+    for (ws, js) in &mut chunks {
+        for l in 0..LANES {
+            let j = js[l] as usize;
+            for (a, &b) in acc[l].iter_mut().zip(&x[j * K..j * K + K]) {
+                *a += ws[l] * b;
+            }
+        }
+    }
+    let tail = buf.len() - buf.len() % LANES;
+    for (l, (&w, &j)) in buf[tail..].iter().zip(&row[tail..]).enumerate() {
         let j = j as usize;
-        let w = m[j] * w;
-        for (a, &b) in acc.iter_mut().zip(&x[j * K..j * K + K]) {
+        for (a, &b) in acc[l].iter_mut().zip(&x[j * K..j * K + K]) {
             *a += w * b;
         }
     }
-    acc
+    std::array::from_fn(|c| (acc[0][c] + acc[1][c]) + (acc[2][c] + acc[3][c]))
 }
 
-/// The row loop; `K` > 0 fixes the column count at compile time (a register accumulator).
-fn rows<S: Shape, const D: usize, const K: usize>(
+/// Partial sums per row in [`batched`].
+const LANES: usize = 4;
+
+crate::simd::multiversion! {
+    /// The row loop, on the widest instruction set the CPU has.
+    fn rows / rows_wide = rows_body<S: Shape; const D: usize, const K: usize>(
+        s: S,
+        op: &CachedNeighbours<'_, D>,
+        x: &[f64],
+        y: &mut [f64],
+        first: usize,
+        k: usize,
+    )
+}
+
+/// Rows `first..` of one block `y`; `K` > 0 fixes the column count at compile time (a
+/// register accumulator).
+#[inline(always)]
+fn rows_body<const WIDE: bool, S: Shape, const D: usize, const K: usize>(
     s: S,
     op: &CachedNeighbours<'_, D>,
     x: &[f64],
     y: &mut [f64],
+    first: usize,
     k: usize,
 ) {
     let c = op.config;
@@ -91,18 +139,17 @@ fn rows<S: Shape, const D: usize, const K: usize>(
     let rho = c.density();
     let list = c.neighbours();
     let form = op.form;
-    for_each_row(c.par(), y, k, |i, yi| {
+    // One buffer for the block's rows (zeroed once, not per row).
+    let mut buf = [0.0f64; BATCH];
+    for (r, yi) in y.chunks_mut(k).enumerate() {
+        let i = first + r;
         let xi = pos[i];
         let row = list.row(i);
         let sc = form.row_scale(m[i], rho[i]);
         match (f.uniform, K > 0 && row.len() <= BATCH) {
             (Some((norm, ih2)), true) => {
-                // Two buffer sizes, so a short 2D row does not zero a 3D-sized buffer.
-                let acc = if row.len() <= SMALL {
-                    batched::<S, D, K, SMALL>(s, row, &xi, pos, m, x, domain, ih2)
-                } else {
-                    batched::<S, D, K, BATCH>(s, row, &xi, pos, m, x, domain, ih2)
-                };
+                let b = &mut buf[..row.len()];
+                let acc = batched::<WIDE, S, D, K>(s, b, row, &xi, pos, m, x, domain, ih2);
                 for (o, a) in yi.iter_mut().zip(acc) {
                     *o = sc * norm * a;
                 }
@@ -117,7 +164,7 @@ fn rows<S: Shape, const D: usize, const K: usize>(
                 yi.iter_mut().for_each(|v| *v *= sc);
             }
         }
-    });
+    }
 }
 
 impl<const D: usize> LinearOperator for CachedNeighbours<'_, D> {
@@ -126,6 +173,13 @@ impl<const D: usize> LinearOperator for CachedNeighbours<'_, D> {
     }
 
     fn apply(&self, x: &[f64], y: &mut [f64], ncols: usize) {
+        self.apply_on(x, y, ncols, crate::simd::wide());
+    }
+}
+
+impl<const D: usize> CachedNeighbours<'_, D> {
+    /// [`LinearOperator::apply`], with the AVX2 build allowed or not.
+    fn apply_on(&self, x: &[f64], y: &mut [f64], ncols: usize, wide: bool) {
         check_shapes(self.config.len(), x, y, ncols);
         dispatch(
             self.config.kernel(),
@@ -134,7 +188,51 @@ impl<const D: usize> LinearOperator for CachedNeighbours<'_, D> {
                 x,
                 y,
                 ncols,
+                wide,
             },
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::prelude::*;
+    use crate::problems::{arrange, unit_box_particles, Arrangement};
+
+    /// The AVX2 build and the baseline build give the same bits, for every kernel, both
+    /// dimensions, 1 to 4 columns (4 takes the general path) and rows with tails (lengths
+    /// not a multiple of four).
+    #[test]
+    fn wide_and_portable_builds_agree_bit_for_bit() {
+        fn check<const D: usize>(n: usize, hf: f64) {
+            let pos = arrange::<D>(Arrangement::Random, n, 7).unwrap();
+            let particles = unit_box_particles(pos, hf).unwrap();
+            for kind in KernelKind::ALL {
+                let kernel = Kernel::new(kind, D).unwrap();
+                let c = Configuration::new(
+                    particles.clone(),
+                    Domain::periodic_unit(),
+                    kernel,
+                    Par::Seq,
+                )
+                .unwrap();
+                for form in [Form::Average, Form::Symmetric] {
+                    let op = CachedNeighbours::new(&c, form);
+                    for k in 1..=4 {
+                        let x: Vec<f64> =
+                            (0..n * k).map(|i| ((i * 37) % 101) as f64 - 50.0).collect();
+                        let (mut a, mut b) = (vec![0.0; n * k], vec![0.0; n * k]);
+                        op.apply_on(&x, &mut a, k, true);
+                        op.apply_on(&x, &mut b, k, false);
+                        for (p, q) in a.iter().zip(&b) {
+                            assert_eq!(p.to_bits(), q.to_bits(), "{kind} D={D} k={k}");
+                        }
+                    }
+                }
+            }
+        }
+        check::<2>(600, 1.1);
+        check::<3>(400, 1.0);
     }
 }

@@ -18,38 +18,86 @@ pub(crate) trait Shape: Copy + Send + Sync {
             *v = self.w(*v);
         }
     }
+
+    /// [`Self::w_batch`] inside the AVX2 build of a loop, where a shape may supply an explicit
+    /// AVX2 version (bit-identical to `w_batch`).
+    ///
+    /// # Safety
+    /// Only called where the CPU has AVX2.
+    #[inline(always)]
+    unsafe fn w_batch_wide(self, q2: &mut [f64]) {
+        self.w_batch(q2)
+    }
 }
 
-/// e^x for -708 < x <= 0 without a library call, so loops over it vectorise: x = k ln 2 + r
-/// with |r| <= ln 2 / 2 and k found by the 1.5 * 2^52 rounding trick, e^r by its Taylor
-/// polynomial of degree 12 (truncation below 2e-16 relative), 2^k assembled in the exponent
-/// bits. Within 2 ulp of `f64::exp` on that range.
+/// e^x for -708 < x <= 0 without a library call, so loops over it vectorise: x = (32 e + j)
+/// ln 2 / 32 + r with |r| <= ln 2 / 64 (k = 32 e + j found by the 1.5 * 2^52 rounding trick),
+/// e^r by its Taylor polynomial of degree 6 (truncation below 4e-18 relative),
+/// 2^(j/32) from a table and 2^e added to its exponent bits. Within 2 ulp of `f64::exp` on
+/// that range.
 #[inline(always)]
 pub(crate) fn exp_nonpositive(x: f64) -> f64 {
-    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
-    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    let kf = x * std::f64::consts::LOG2_E + SHIFT;
-    let k = kf - SHIFT;
-    let r = (x - k * LN2_HI) - k * LN2_LO;
-    let mut p = 1.0 / 479_001_600.0;
-    p = p * r + 1.0 / 39_916_800.0;
-    p = p * r + 1.0 / 3_628_800.0;
-    p = p * r + 1.0 / 362_880.0;
-    p = p * r + 1.0 / 40_320.0;
-    p = p * r + 1.0 / 5_040.0;
-    p = p * r + 1.0 / 720.0;
+    let kf = x * INV_LN2_32 + ROUND_SHIFT;
+    let k = kf - ROUND_SHIFT;
+    let r = (x - k * LN2_32_HI) - k * LN2_32_LO;
+    let mut p = 1.0 / 720.0;
     p = p * r + 1.0 / 120.0;
     p = p * r + 1.0 / 24.0;
     p = p * r + 1.0 / 6.0;
     p = p * r + 0.5;
     p = p * r + 1.0;
     p = p * r + 1.0;
-    // k as a two's-complement integer in the low bits of kf; 2^k = (k + 1023) << 52.
-    let ki = kf.to_bits().wrapping_sub(SHIFT.to_bits());
-    let scale = f64::from_bits(ki.wrapping_add(1023) << 52);
+    // k as a two's-complement integer in the low bits of kf; j = k mod 32, and e = k div 32
+    // lands in the exponent field as bits 5.. of k shifted to bit 52.
+    let ki = kf.to_bits().wrapping_sub(ROUND_SHIFT.to_bits());
+    let t = EXP2_32[(ki & 31) as usize];
+    let scale = f64::from_bits(t.to_bits().wrapping_add((ki >> 5) << 52));
     p * scale
 }
+
+/// 1.5 * 2^52: adding and subtracting it rounds to an integer.
+pub(crate) const ROUND_SHIFT: f64 = 6_755_399_441_055_744.0;
+/// 32 / ln 2.
+pub(crate) const INV_LN2_32: f64 = 46.166_241_308_446_83;
+/// ln 2 / 32 in two parts; the high part has its low 21 bits zero, so k * hi is exact.
+pub(crate) const LN2_32_HI: f64 = 0.021_660_849_386_535_12;
+/// The rest of ln 2 / 32.
+pub(crate) const LN2_32_LO: f64 = 5.963_171_653_970_586_6e-12;
+/// 2^(j/32), j = 0..32, correctly rounded.
+pub(crate) static EXP2_32: [f64; 32] = [
+    1.0,
+    1.0218971486541166,
+    1.0442737824274138,
+    1.0671404006768237,
+    1.0905077326652577,
+    1.1143867425958924,
+    1.1387886347566916,
+    1.1637248587775775,
+    1.189207115002721,
+    1.215247359980469,
+    1.241857812073484,
+    1.2690509571917332,
+    1.2968395546510096,
+    1.3252366431597413,
+    1.3542555469368927,
+    1.383909881963832,
+    std::f64::consts::SQRT_2,
+    1.4451808069770467,
+    1.4768261459394993,
+    1.5091644275934228,
+    1.5422108254079407,
+    1.5759808451078865,
+    1.6104903319492543,
+    1.645755478153965,
+    1.681792830507429,
+    1.718619298122478,
+    1.7562521603732995,
+    1.7947090750031072,
+    1.8340080864093424,
+    1.8741676341103,
+    1.9152065613971474,
+    1.9571441241754002,
+];
 
 macro_rules! shape {
     ($name:ident, |$q2:ident, $s2:ident| $body:expr) => {
@@ -73,7 +121,31 @@ macro_rules! shape {
     };
 }
 
-shape!(GaussianShape, |q2, _s2| exp_nonpositive(-q2));
+/// The Gaussian, exp(-q^2).
+#[derive(Clone, Copy)]
+pub(crate) struct GaussianShape {
+    support2: f64,
+}
+impl Shape for GaussianShape {
+    #[inline(always)]
+    fn w(self, q2: f64) -> f64 {
+        let v = exp_nonpositive(-q2);
+        // A select, not a branch.
+        if q2 < self.support2 {
+            v
+        } else {
+            0.0
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn w_batch_wide(self, q2: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        crate::simd::gaussian_batch_avx2(q2, self.support2);
+        #[cfg(not(target_arch = "x86_64"))]
+        self.w_batch(q2);
+    }
+}
 shape!(CubicShape, |q2, _s2| {
     let q = q2.sqrt();
     if q < 1.0 {

@@ -1,0 +1,229 @@
+//! Which instruction set the hot pair loops run with, chosen at run time.
+//!
+//! The crate is built for baseline x86-64 (2-wide SSE2), but the kernel loops vectorise four
+//! wide under AVX2. Each such loop is compiled twice from one `#[inline(always)]` body: once
+//! as is and once inside a `#[target_feature(enable = "avx2")]` wrapper, and [`wide`] picks
+//! one. Rust never fuses a multiply and an add on its own, so both versions do the same
+//! operations in the same order: the results are bit-identical whichever runs (a unit test
+//! in each operator checks it).
+//!
+//! Set the environment variable `LMC_SPH_PORTABLE=1` to force the baseline loops (to measure
+//! what the wide ones buy).
+
+use std::sync::OnceLock;
+
+/// True when the wide (AVX2) loops may run: the CPU has AVX2 and `LMC_SPH_PORTABLE` is not
+/// set to `1`. Decided once per process.
+pub fn wide() -> bool {
+    static WIDE: OnceLock<bool> = OnceLock::new();
+    *WIDE.get_or_init(|| {
+        let portable = std::env::var_os("LMC_SPH_PORTABLE").is_some_and(|v| v == "1");
+        !portable && detected()
+    })
+}
+
+#[cfg(target_arch = "x86_64")]
+fn detected() -> bool {
+    std::arch::is_x86_feature_detected!("avx2")
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn detected() -> bool {
+    false
+}
+
+/// Defines `$wide`, an AVX2 build of the generic function `$body` (same signature but for a
+/// leading `const WIDE: bool`, true there, so the body may call AVX2-only helpers such as
+/// [`row_q2_avx2`]), and `$pick(wide, ..)`, which calls `$wide` when `wide` is true and the
+/// CPU allows it (pass [`wide()`]; tests pass false to compare) and `$body::<false, ..>`
+/// otherwise.
+macro_rules! multiversion {
+    (
+        $(#[$meta:meta])*
+        fn $pick:ident / $wide:ident = $body:ident
+        <$($g:ident : $b:path),* ; $(const $c:ident : usize),*>
+        ($($arg:ident : $ty:ty),* $(,)?) $(-> $ret:ty)?
+    ) => {
+        $(#[$meta])*
+        #[allow(clippy::too_many_arguments)]
+        fn $pick<$($g: $b,)* $(const $c: usize,)*>(wide: bool, $($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            if wide && $crate::simd::wide() {
+                // SAFETY: `wide()` checked at run time that the CPU has AVX2.
+                return unsafe { $wide::<$($g,)* $($c,)*>($($arg),*) };
+            }
+            $body::<false, $($g,)* $($c,)*>($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $wide<$($g: $b,)* $(const $c: usize,)*>($($arg: $ty),*) $(-> $ret)? {
+            $body::<true, $($g,)* $($c,)*>($($arg),*)
+        }
+    };
+}
+pub(crate) use multiversion;
+
+/// `out[b] = |x_i - x_row[b]|^2 * ih2` (minimum image) for a row of neighbour indices: the
+/// first pass of the batched row loops, the same operations as
+/// [`Domain::distance_sq`](crate::geometry::Domain::distance_sq) in the same order.
+#[inline(always)]
+pub(crate) fn row_q2<const D: usize>(
+    domain: &crate::geometry::Domain<D>,
+    xi: &[f64; D],
+    pos: &[[f64; D]],
+    row: &[u32],
+    ih2: f64,
+    out: &mut [f64],
+) {
+    for (o, &j) in out.iter_mut().zip(row) {
+        *o = domain.distance_sq(xi, &pos[j as usize]) * ih2;
+    }
+}
+
+/// [`row_q2`] four pairs at a time with AVX2 gathers; bit-identical to it.
+///
+/// # Safety
+/// The CPU must have AVX2, and every index in `row` must be below `pos.len()`, with
+/// `pos.len() * D < 2^31`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) unsafe fn row_q2_avx2<const D: usize>(
+    domain: &crate::geometry::Domain<D>,
+    xi: &[f64; D],
+    pos: &[[f64; D]],
+    row: &[u32],
+    ih2: f64,
+    out: &mut [f64],
+) {
+    use std::arch::x86_64::*;
+    debug_assert!(out.len() == row.len());
+    const SHIFT: f64 = 6_755_399_441_055_744.0; // as in geometry's round_fast
+    let (lengths, inv) = domain.image_factors();
+    let base = pos.as_ptr() as *const f64;
+    let shift = _mm256_set1_pd(SHIFT);
+    let scale = _mm256_set1_pd(ih2);
+    let stride = _mm_set1_epi32(D as i32);
+    let whole = row.len() - row.len() % 4;
+    let mut b = 0;
+    while b < whole {
+        // The four neighbours' coordinates, axis by axis: in 2D two 16-byte loads per pair
+        // and a transpose (cheaper than gathers), else gathers.
+        let mut coords = [_mm256_setzero_pd(); D];
+        if D == 2 {
+            let p = |l: usize| _mm_loadu_pd(base.add(2 * row[b + l] as usize));
+            let lo = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p(0)), p(2));
+            let hi = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p(1)), p(3));
+            coords[0] = _mm256_unpacklo_pd(lo, hi);
+            coords[1] = _mm256_unpackhi_pd(lo, hi);
+        } else {
+            let j = _mm_loadu_si128(row.as_ptr().add(b) as *const __m128i);
+            let jd = _mm_mullo_epi32(j, stride);
+            for (k, c) in coords.iter_mut().enumerate() {
+                *c = _mm256_i32gather_pd::<8>(base.add(k), jd);
+            }
+        }
+        let mut q = _mm256_setzero_pd();
+        for k in 0..D {
+            let xj = coords[k];
+            let x = _mm256_sub_pd(_mm256_set1_pd(xi[k]), xj);
+            let t = _mm256_mul_pd(x, _mm256_set1_pd(inv[k]));
+            let r = _mm256_sub_pd(_mm256_add_pd(t, shift), shift);
+            let x = _mm256_sub_pd(x, _mm256_mul_pd(_mm256_set1_pd(lengths[k]), r));
+            q = if k == 0 {
+                _mm256_mul_pd(x, x)
+            } else {
+                _mm256_add_pd(q, _mm256_mul_pd(x, x))
+            };
+        }
+        _mm256_storeu_pd(out.as_mut_ptr().add(b), _mm256_mul_pd(q, scale));
+        b += 4;
+    }
+    row_q2(domain, xi, pos, &row[whole..], ih2, &mut out[whole..]);
+}
+
+/// The Gaussian shape `q2[b] <- exp(-q2[b])` where `q2[b] < support2`, else 0, four at a time
+/// with the table of [`exp_nonpositive`](crate::operator::pair) gathered; bit-identical to
+/// the scalar loop.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) unsafe fn gaussian_batch_avx2(q2: &mut [f64], support2: f64) {
+    use crate::operator::pair::{
+        exp_nonpositive, EXP2_32, INV_LN2_32, LN2_32_HI, LN2_32_LO, ROUND_SHIFT,
+    };
+    use std::arch::x86_64::*;
+    let shift = _mm256_set1_pd(ROUND_SHIFT);
+    let shift_bits = _mm256_castpd_si256(shift);
+    let c = _mm256_set1_pd(INV_LN2_32);
+    let (hi, lo) = (_mm256_set1_pd(LN2_32_HI), _mm256_set1_pd(LN2_32_LO));
+    let s2 = _mm256_set1_pd(support2);
+    let sign = _mm256_set1_pd(-0.0);
+    let coef = [1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0].map(|v| _mm256_set1_pd(v));
+    let mask31 = _mm256_set1_epi64x(31);
+    let whole = q2.len() - q2.len() % 4;
+    let mut b = 0;
+    while b < whole {
+        let ptr = q2.as_mut_ptr().add(b);
+        let q = _mm256_loadu_pd(ptr);
+        let x = _mm256_xor_pd(q, sign);
+        let kf = _mm256_add_pd(_mm256_mul_pd(x, c), shift);
+        let k = _mm256_sub_pd(kf, shift);
+        let r = _mm256_sub_pd(_mm256_sub_pd(x, _mm256_mul_pd(k, hi)), _mm256_mul_pd(k, lo));
+        let mut p = _mm256_set1_pd(1.0 / 720.0);
+        for cf in coef {
+            p = _mm256_add_pd(_mm256_mul_pd(p, r), cf);
+        }
+        let ki = _mm256_sub_epi64(_mm256_castpd_si256(kf), shift_bits);
+        let t = _mm256_i64gather_pd::<8>(EXP2_32.as_ptr(), _mm256_and_si256(ki, mask31));
+        let e = _mm256_slli_epi64::<52>(_mm256_srli_epi64::<5>(ki));
+        let scale = _mm256_castsi256_pd(_mm256_add_epi64(_mm256_castpd_si256(t), e));
+        let v = _mm256_mul_pd(p, scale);
+        let inside = _mm256_cmp_pd::<_CMP_LT_OQ>(q, s2);
+        _mm256_storeu_pd(ptr, _mm256_and_pd(v, inside));
+        b += 4;
+    }
+    for v in &mut q2[whole..] {
+        *v = if *v < support2 {
+            exp_nonpositive(-*v)
+        } else {
+            0.0
+        };
+    }
+}
+
+/// `buf[b] *= values[row[b]]`: a gathered scaling (the masses into a row's weights).
+#[inline(always)]
+pub(crate) fn gather_mul(values: &[f64], row: &[u32], buf: &mut [f64]) {
+    for (o, &j) in buf.iter_mut().zip(row) {
+        *o *= values[j as usize];
+    }
+}
+
+/// [`gather_mul`] four at a time with AVX2 gathers; bit-identical to it.
+///
+/// # Safety
+/// The CPU must have AVX2, every index in `row` must be below `values.len()`, and
+/// `values.len() < 2^31`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) unsafe fn gather_mul_avx2(values: &[f64], row: &[u32], buf: &mut [f64]) {
+    use std::arch::x86_64::*;
+    debug_assert!(buf.len() == row.len());
+    let whole = row.len() - row.len() % 4;
+    let mut b = 0;
+    while b < whole {
+        let j = _mm_loadu_si128(row.as_ptr().add(b) as *const __m128i);
+        let v = _mm256_i32gather_pd::<8>(values.as_ptr(), j);
+        let ptr = buf.as_mut_ptr().add(b);
+        _mm256_storeu_pd(ptr, _mm256_mul_pd(_mm256_loadu_pd(ptr), v));
+        b += 4;
+    }
+    gather_mul(values, &row[whole..], &mut buf[whole..]);
+}
