@@ -10,7 +10,7 @@ use crate::operator::pair::{dispatch, PairFactors, Shape, Visit};
 use crate::operator::{
     assemble, CachedNeighbours, CachedWeights, Form, LinearOperator, OnTheFly, Strategy,
 };
-use crate::par::{for_each_row, Par};
+use crate::par::{for_each_block, for_each_row, Par};
 use crate::particles::Particles;
 
 /// Particles, box, kernel, neighbour search, neighbour lists and density of one configuration.
@@ -89,12 +89,18 @@ impl<const D: usize> Configuration<D> {
     }
 
     fn compute_density(&self) -> Vec<f64> {
+        self.compute_density_on(crate::simd::wide())
+    }
+
+    /// The densities, with the AVX2 build allowed or not.
+    pub(crate) fn compute_density_on(&self, wide: bool) -> Vec<f64> {
         let mut rho = vec![0.0; self.len()];
         dispatch(
             &self.kernel,
             Density {
                 config: self,
                 rho: &mut rho,
+                wide,
             },
         );
         rho
@@ -224,18 +230,52 @@ impl<const D: usize> Configuration<D> {
 struct Density<'a, const D: usize> {
     config: &'a Configuration<D>,
     rho: &'a mut [f64],
+    /// Whether the AVX2 build may run (see [`crate::simd`]).
+    wide: bool,
 }
 
 impl<const D: usize> Visit for Density<'_, D> {
     type Out = ();
     fn visit<S: Shape>(self, s: S) {
-        let c = self.config;
-        let x = c.particles.positions();
-        let m = c.particles.masses();
-        for_each_row(c.par, self.rho, 1, |i, out| {
-            out[0] = c
-                .neighbours
-                .row(i)
+        let (c, wide) = (self.config, self.wide);
+        for_each_block(c.par, self.rho, 1, |first, block| {
+            density_rows::<S, D>(wide, s, c, first, block)
+        });
+    }
+}
+
+crate::simd::multiversion! {
+    /// Densities of one block of rows, on the widest instruction set the CPU has.
+    fn density_rows / density_rows_wide = density_body<S: Shape; const D: usize>(
+        s: S,
+        c: &Configuration<D>,
+        first: usize,
+        rho: &mut [f64],
+    )
+}
+
+/// rho_i for rows `first..first + rho.len()`: with one h, the batched row kernels (four
+/// partial sums); otherwise pair by pair.
+#[inline(always)]
+fn density_body<const WIDE: bool, S: Shape, const D: usize>(
+    s: S,
+    c: &Configuration<D>,
+    first: usize,
+    rho: &mut [f64],
+) {
+    let x = c.particles.positions();
+    let m = c.particles.masses();
+    let mut buf = [0.0f64; ROW_BUFFER];
+    for (r, out) in rho.iter_mut().enumerate() {
+        let i = first + r;
+        let row = c.neighbours.row(i);
+        *out = match c.factors.uniform {
+            Some((norm, ih2)) if row.len() <= ROW_BUFFER => {
+                let b = &mut buf[..row.len()];
+                crate::simd::row_shape::<WIDE, S, D>(s, &c.domain, &x[i], x, row, ih2, b);
+                norm * crate::simd::row_mass_sum::<WIDE>(b, row, m)
+            }
+            _ => row
                 .iter()
                 .map(|&j| {
                     let j = j as usize;
@@ -243,7 +283,10 @@ impl<const D: usize> Visit for Density<'_, D> {
                         .factors
                         .weight(s, i, j, c.domain.distance_sq(&x[i], &x[j]))
                 })
-                .sum();
-        });
+                .sum(),
+        };
     }
 }
+
+/// Rows up to this long take the batched path (a stack buffer of this many weights).
+pub(crate) const ROW_BUFFER: usize = 256;

@@ -85,11 +85,11 @@ pub(crate) fn row_q2<const D: usize>(
 /// [`row_q2`] four pairs at a time with AVX2 gathers; bit-identical to it.
 ///
 /// # Safety
-/// The CPU must have AVX2, and every index in `row` must be below `pos.len()`, with
+/// Call it only from an AVX2 build (the `$wide` function of [`multiversion`], where it
+/// inlines); the CPU must have AVX2, and every index in `row` must be below `pos.len()`, with
 /// `pos.len() * D < 2^31`.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
+#[inline(always)]
 pub(crate) unsafe fn row_q2_avx2<const D: usize>(
     domain: &crate::geometry::Domain<D>,
     xi: &[f64; D],
@@ -149,10 +149,10 @@ pub(crate) unsafe fn row_q2_avx2<const D: usize>(
 /// the scalar loop.
 ///
 /// # Safety
-/// The CPU must have AVX2.
+/// Call it only from an AVX2 build (the `$wide` function of [`multiversion`], where it
+/// inlines); the CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
+#[inline(always)]
 pub(crate) unsafe fn gaussian_batch_avx2(q2: &mut [f64], support2: f64) {
     use crate::operator::pair::{
         exp_nonpositive, EXP2_32, INV_LN2_32, LN2_32_HI, LN2_32_LO, ROUND_SHIFT,
@@ -197,33 +197,163 @@ pub(crate) unsafe fn gaussian_batch_avx2(q2: &mut [f64], support2: f64) {
     }
 }
 
-/// `buf[b] *= values[row[b]]`: a gathered scaling (the masses into a row's weights).
+/// The weighted sum of one row, `sum_b (m_j w_b) x[j K + c]` with j = `row[b]`, for the K
+/// columns c: entry b goes to partial sum b mod 4 (four independent chains, not one
+/// latency-bound one), and the four are added as (s0 + s1) + (s2 + s3) — the same order for
+/// every K and every run.
 #[inline(always)]
-pub(crate) fn gather_mul(values: &[f64], row: &[u32], buf: &mut [f64]) {
-    for (o, &j) in buf.iter_mut().zip(row) {
-        *o *= values[j as usize];
+pub(crate) fn row_sum<const K: usize>(w: &[f64], row: &[u32], m: &[f64], x: &[f64]) -> [f64; K] {
+    let mut acc = [[0.0; K]; 4];
+    for (b, (&wb, &j)) in w.iter().zip(row).enumerate() {
+        let j = j as usize;
+        let wm = m[j] * wb;
+        for (a, &xv) in acc[b % 4].iter_mut().zip(&x[j * K..j * K + K]) {
+            *a += wm * xv;
+        }
     }
+    std::array::from_fn(|c| (acc[0][c] + acc[1][c]) + (acc[2][c] + acc[3][c]))
 }
 
-/// [`gather_mul`] four at a time with AVX2 gathers; bit-identical to it.
+/// [`row_sum`] with the four partial sums in one AVX2 register per column (masses and `x`
+/// gathered); bit-identical to it.
 ///
 /// # Safety
-/// The CPU must have AVX2, every index in `row` must be below `values.len()`, and
-/// `values.len() < 2^31`.
+/// Call it only from an AVX2 build (the `$wide` function of [`multiversion`], where it
+/// inlines); the CPU must have AVX2; every index in `row` must be below `m.len()` < 2^31, and
+/// `x.len() >= m.len() * K`.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-pub(crate) unsafe fn gather_mul_avx2(values: &[f64], row: &[u32], buf: &mut [f64]) {
+#[inline(always)]
+pub(crate) unsafe fn row_sum_avx2<const K: usize>(
+    w: &[f64],
+    row: &[u32],
+    m: &[f64],
+    x: &[f64],
+) -> [f64; K] {
     use std::arch::x86_64::*;
-    debug_assert!(buf.len() == row.len());
+    debug_assert!(w.len() == row.len());
+    let mut acc = [_mm256_setzero_pd(); K];
     let whole = row.len() - row.len() % 4;
+    let xp = x.as_ptr();
     let mut b = 0;
     while b < whole {
         let j = _mm_loadu_si128(row.as_ptr().add(b) as *const __m128i);
-        let v = _mm256_i32gather_pd::<8>(values.as_ptr(), j);
-        let ptr = buf.as_mut_ptr().add(b);
-        _mm256_storeu_pd(ptr, _mm256_mul_pd(_mm256_loadu_pd(ptr), v));
+        let mv = _mm256_i32gather_pd::<8>(m.as_ptr(), j);
+        let wm = _mm256_mul_pd(mv, _mm256_loadu_pd(w.as_ptr().add(b)));
+        let mut xs = [_mm256_setzero_pd(); K];
+        match K {
+            1 => xs[0] = _mm256_i32gather_pd::<8>(xp, j),
+            2 => {
+                let p = |l: usize| _mm_loadu_pd(xp.add(2 * row[b + l] as usize));
+                let lo = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p(0)), p(2));
+                let hi = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(p(1)), p(3));
+                xs[0] = _mm256_unpacklo_pd(lo, hi);
+                xs[1] = _mm256_unpackhi_pd(lo, hi);
+            }
+            _ => {
+                // 64-bit offsets: j * K may pass 2^31.
+                let jk = _mm256_mul_epu32(_mm256_cvtepu32_epi64(j), _mm256_set1_epi64x(K as i64));
+                for (c, v) in xs.iter_mut().enumerate() {
+                    *v = _mm256_i64gather_pd::<8>(xp.add(c), jk);
+                }
+            }
+        }
+        for c in 0..K {
+            acc[c] = _mm256_add_pd(acc[c], _mm256_mul_pd(wm, xs[c]));
+        }
         b += 4;
     }
-    gather_mul(values, &row[whole..], &mut buf[whole..]);
+    let mut lanes = [[0.0; K]; 4];
+    for c in 0..K {
+        let mut t = [0.0; 4];
+        _mm256_storeu_pd(t.as_mut_ptr(), acc[c]);
+        for l in 0..4 {
+            lanes[l][c] = t[l];
+        }
+    }
+    for (l, b) in (whole..row.len()).enumerate() {
+        let j = row[b] as usize;
+        let wm = m[j] * w[b];
+        for (a, &xv) in lanes[l].iter_mut().zip(&x[j * K..j * K + K]) {
+            *a += wm * xv;
+        }
+    }
+    std::array::from_fn(|c| (lanes[0][c] + lanes[1][c]) + (lanes[2][c] + lanes[3][c]))
+}
+
+/// `buf[b] <- w(|x_i - x_j|^2 / h^2)` for the row's neighbours j = `row[b]` (one h for all):
+/// the squared distances, then the kernel shape, in the AVX2 build when `WIDE`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn row_shape<const WIDE: bool, S: crate::operator::pair::Shape, const D: usize>(
+    s: S,
+    domain: &crate::geometry::Domain<D>,
+    xi: &[f64; D],
+    pos: &[[f64; D]],
+    row: &[u32],
+    ih2: f64,
+    buf: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if WIDE {
+        // SAFETY: WIDE is true only inside the AVX2 build of a `multiversion` loop (checked at
+        // run time); a list's indices are below N (`NeighbourList::build` indexes the
+        // positions with each), and N * D < 2^31 (checked by `Configuration::new`).
+        unsafe {
+            row_q2_avx2(domain, xi, pos, row, ih2, buf);
+            s.w_batch_wide(buf);
+        }
+        return;
+    }
+    row_q2(domain, xi, pos, row, ih2, buf);
+    s.w_batch(buf);
+}
+
+/// [`row_sum`], in the AVX2 build when `WIDE`.
+#[inline(always)]
+pub(crate) fn row_sum_on<const WIDE: bool, const K: usize>(
+    w: &[f64],
+    row: &[u32],
+    m: &[f64],
+    x: &[f64],
+) -> [f64; K] {
+    #[cfg(target_arch = "x86_64")]
+    if WIDE {
+        assert!(x.len() >= m.len() * K);
+        // SAFETY: as in `row_shape`; the length of x is checked above.
+        return unsafe { row_sum_avx2::<K>(w, row, m, x) };
+    }
+    row_sum::<K>(w, row, m, x)
+}
+
+/// `sum_b m[row[b]] w[b]` in four partial sums as in [`row_sum`], in the AVX2 build when
+/// `WIDE`.
+#[inline(always)]
+pub(crate) fn row_mass_sum<const WIDE: bool>(w: &[f64], row: &[u32], m: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if WIDE {
+        // SAFETY: as in `row_shape`.
+        unsafe {
+            use std::arch::x86_64::*;
+            let whole = row.len() - row.len() % 4;
+            let mut acc = _mm256_setzero_pd();
+            let mut b = 0;
+            while b < whole {
+                let j = _mm_loadu_si128(row.as_ptr().add(b) as *const __m128i);
+                let mv = _mm256_i32gather_pd::<8>(m.as_ptr(), j);
+                acc = _mm256_add_pd(acc, _mm256_mul_pd(mv, _mm256_loadu_pd(w.as_ptr().add(b))));
+                b += 4;
+            }
+            let mut lanes = [0.0; 4];
+            _mm256_storeu_pd(lanes.as_mut_ptr(), acc);
+            for (l, b) in (whole..row.len()).enumerate() {
+                lanes[l] += m[row[b] as usize] * w[b];
+            }
+            return (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+        }
+    }
+    let mut lanes = [0.0; 4];
+    for (b, (&wb, &j)) in w.iter().zip(row).enumerate() {
+        lanes[b % 4] += m[j as usize] * wb;
+    }
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
 }

@@ -41,12 +41,12 @@ impl<const D: usize> Visit for Apply<'_, '_, D> {
     }
 }
 
-/// Rows up to this long are evaluated in passes over a stack buffer (squared distances;
-/// kernel; masses; sum), each vectorised but the sum; longer rows pair by pair.
-const BATCH: usize = 256;
+/// Rows up to this long are evaluated in three passes over a stack buffer (squared
+/// distances; kernel; weighted sum), each vectorised; longer rows pair by pair.
+const BATCH: usize = crate::configuration::ROW_BUFFER;
 
-/// One row in passes over `buf` (the row's length): squared distances over h^2, the kernel,
-/// times the masses, then the weighted sum of the `K` columns.
+/// One row in three passes over `buf` (the row's length): squared distances over h^2, the
+/// kernel, then the mass-weighted sum of the `K` columns.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn batched<const WIDE: bool, S: Shape, const D: usize, const K: usize>(
@@ -60,53 +60,9 @@ fn batched<const WIDE: bool, S: Shape, const D: usize, const K: usize>(
     domain: &crate::geometry::Domain<D>,
     ih2: f64,
 ) -> [f64; K] {
-    #[cfg(target_arch = "x86_64")]
-    if WIDE {
-        // SAFETY: WIDE is true only inside the AVX2 build (checked at run time); a list's
-        // indices are below N (`NeighbourList::build` indexes the positions with each), and
-        // N * D < 2^31 (checked by `Configuration::new`).
-        unsafe { crate::simd::row_q2_avx2(domain, xi, pos, row, ih2, buf) };
-    } else {
-        crate::simd::row_q2(domain, xi, pos, row, ih2, buf);
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    crate::simd::row_q2(domain, xi, pos, row, ih2, buf);
-    if WIDE {
-        // SAFETY: as above.
-        unsafe {
-            s.w_batch_wide(buf);
-            #[cfg(target_arch = "x86_64")]
-            crate::simd::gather_mul_avx2(m, row, buf);
-        }
-    } else {
-        s.w_batch(buf);
-        crate::simd::gather_mul(m, row, buf);
-    }
-    // Four partial sums (entry b goes to sum b mod 4), added in a fixed order at the end: the
-    // same order for every K and every run, and four independent chains instead of one
-    // latency-bound one.
-    let mut acc = [[0.0; K]; LANES];
-    let mut chunks = buf.chunks_exact(LANES).zip(row.chunks_exact(LANES));
-    for (ws, js) in &mut chunks {
-        for l in 0..LANES {
-            let j = js[l] as usize;
-            for (a, &b) in acc[l].iter_mut().zip(&x[j * K..j * K + K]) {
-                *a += ws[l] * b;
-            }
-        }
-    }
-    let tail = buf.len() - buf.len() % LANES;
-    for (l, (&w, &j)) in buf[tail..].iter().zip(&row[tail..]).enumerate() {
-        let j = j as usize;
-        for (a, &b) in acc[l].iter_mut().zip(&x[j * K..j * K + K]) {
-            *a += w * b;
-        }
-    }
-    std::array::from_fn(|c| (acc[0][c] + acc[1][c]) + (acc[2][c] + acc[3][c]))
+    crate::simd::row_shape::<WIDE, S, D>(s, domain, xi, pos, row, ih2, buf);
+    crate::simd::row_sum_on::<WIDE, K>(buf, row, m, x)
 }
-
-/// Partial sums per row in [`batched`].
-const LANES: usize = 4;
 
 crate::simd::multiversion! {
     /// The row loop, on the widest instruction set the CPU has.
@@ -200,9 +156,9 @@ mod tests {
     use crate::prelude::*;
     use crate::problems::{arrange, unit_box_particles, Arrangement};
 
-    /// The AVX2 build and the baseline build give the same bits, for every kernel, both
-    /// dimensions, 1 to 4 columns (4 takes the general path) and rows with tails (lengths
-    /// not a multiple of four).
+    /// The AVX2 build and the baseline build give the same bits — densities, stored weights
+    /// and applications — for every kernel, both dimensions, 1 to 4 columns (4 takes the
+    /// general path) and rows with tails (lengths not a multiple of four).
     #[test]
     fn wide_and_portable_builds_agree_bit_for_bit() {
         fn check<const D: usize>(n: usize, hf: f64) {
@@ -217,7 +173,18 @@ mod tests {
                     Par::Seq,
                 )
                 .unwrap();
+                let rho = (c.compute_density_on(true), c.compute_density_on(false));
+                for (p, q) in rho.0.iter().zip(&rho.1) {
+                    assert_eq!(p.to_bits(), q.to_bits(), "density {kind} D={D}");
+                }
                 for form in [Form::Average, Form::Symmetric] {
+                    let w = (
+                        crate::operator::CachedWeights::new_on(&c, form, true),
+                        crate::operator::CachedWeights::new_on(&c, form, false),
+                    );
+                    for (p, q) in w.0.values().iter().zip(w.1.values()) {
+                        assert_eq!(p.to_bits(), q.to_bits(), "weights {kind} D={D}");
+                    }
                     let op = CachedNeighbours::new(&c, form);
                     for k in 1..=4 {
                         let x: Vec<f64> =

@@ -1,7 +1,7 @@
 use super::pair::{dispatch, Shape, Visit};
 use super::{check_shapes, Form, LinearOperator};
 use crate::configuration::Configuration;
-use crate::par::{for_each_row, Par};
+use crate::par::{for_each_row, Par, ROW_CHUNK};
 
 /// The operator's coefficients stored once per configuration in CSR form with u32 column
 /// indices: `a_ij = m_j W_ij / rho_i` (average) or `s_ij = m_i m_j W_ij` (symmetric).
@@ -18,6 +18,15 @@ pub struct CachedWeights {
 impl CachedWeights {
     /// Evaluates and stores the coefficients of `config`'s operator in `form`.
     pub fn new<const D: usize>(config: &Configuration<D>, form: Form) -> Self {
+        Self::new_on(config, form, crate::simd::wide())
+    }
+
+    /// [`Self::new`], with the AVX2 build allowed or not.
+    pub(crate) fn new_on<const D: usize>(
+        config: &Configuration<D>,
+        form: Form,
+        wide: bool,
+    ) -> Self {
         let list = config.neighbours();
         let mut values = vec![0.0; list.nnz()];
         dispatch(
@@ -26,6 +35,7 @@ impl CachedWeights {
                 config,
                 form,
                 values: &mut values,
+                wide,
             },
         );
         CachedWeights {
@@ -105,41 +115,82 @@ struct Fill<'a, const D: usize> {
     config: &'a Configuration<D>,
     form: Form,
     values: &'a mut [f64],
+    /// Whether the AVX2 build may run (see [`crate::simd`]).
+    wide: bool,
 }
 
 impl<const D: usize> Visit for Fill<'_, D> {
     type Out = ();
     fn visit<S: Shape>(self, s: S) {
-        let c = self.config;
-        let list = c.neighbours();
-        let pos = c.particles().positions();
-        let m = c.particles().masses();
-        let f = c.pair_factors();
-        let domain = c.domain();
-        let rho = c.density();
-        let form = self.form;
-        let mut rows: Vec<&mut [f64]> = Vec::with_capacity(list.len());
+        let (c, form, wide) = (self.config, self.form, self.wide);
+        let offsets = c.neighbours().offsets();
+        // Blocks of ROW_CHUNK rows, each owning its slice of the values.
+        let mut blocks: Vec<(usize, &mut [f64])> = Vec::with_capacity(c.len() / ROW_CHUNK + 1);
         let mut rest = self.values;
-        for w in list.offsets().windows(2) {
-            let (head, tail) = rest.split_at_mut(w[1] - w[0]);
-            rows.push(head);
+        for first in (0..c.len()).step_by(ROW_CHUNK) {
+            let last = (first + ROW_CHUNK).min(c.len());
+            let (head, tail) = rest.split_at_mut(offsets[last] - offsets[first]);
+            blocks.push((first, head));
             rest = tail;
         }
-        let fill = |i: usize, out: &mut [f64]| {
-            let sc = form.row_scale(m[i], rho[i]);
-            for (o, &j) in out.iter_mut().zip(list.row(i)) {
-                let j = j as usize;
-                *o = sc * m[j] * f.weight(s, i, j, domain.distance_sq(&pos[i], &pos[j]));
-            }
+        let fill = |(first, out): &mut (usize, &mut [f64])| {
+            fill_rows::<S, D>(wide, s, c, form, *first, out)
         };
         match c.par() {
-            Par::Seq => rows.iter_mut().enumerate().for_each(|(i, r)| fill(i, r)),
+            Par::Seq => blocks.iter_mut().for_each(fill),
             Par::Rayon => {
                 use rayon::prelude::*;
-                rows.par_iter_mut()
-                    .enumerate()
-                    .with_min_len(crate::par::ROW_CHUNK)
-                    .for_each(|(i, r)| fill(i, r))
+                blocks.par_iter_mut().for_each(fill)
+            }
+        }
+    }
+}
+
+crate::simd::multiversion! {
+    /// The coefficients of one block of rows, on the widest instruction set the CPU has.
+    fn fill_rows / fill_rows_wide = fill_body<S: Shape; const D: usize>(
+        s: S,
+        c: &Configuration<D>,
+        form: Form,
+        first: usize,
+        values: &mut [f64],
+    )
+}
+
+/// Coefficients of the rows from `first` on, into `values` (their entries, in order):
+/// `(sc_i m_j) (sigma/h^d w)`, with one h through the batched row kernels.
+#[inline(always)]
+fn fill_body<const WIDE: bool, S: Shape, const D: usize>(
+    s: S,
+    c: &Configuration<D>,
+    form: Form,
+    first: usize,
+    values: &mut [f64],
+) {
+    let list = c.neighbours();
+    let pos = c.particles().positions();
+    let m = c.particles().masses();
+    let f = c.pair_factors();
+    let domain = c.domain();
+    let rho = c.density();
+    let mut rest = values;
+    for i in first..(first + ROW_CHUNK).min(c.len()) {
+        let row = list.row(i);
+        let (out, tail) = std::mem::take(&mut rest).split_at_mut(row.len());
+        rest = tail;
+        let sc = form.row_scale(m[i], rho[i]);
+        match f.uniform {
+            Some((norm, ih2)) => {
+                crate::simd::row_shape::<WIDE, S, D>(s, domain, &pos[i], pos, row, ih2, out);
+                for (o, &j) in out.iter_mut().zip(row) {
+                    *o = sc * m[j as usize] * (norm * *o);
+                }
+            }
+            None => {
+                for (o, &j) in out.iter_mut().zip(row) {
+                    let j = j as usize;
+                    *o = sc * m[j] * f.weight(s, i, j, domain.distance_sq(&pos[i], &pos[j]));
+                }
             }
         }
     }
