@@ -357,3 +357,158 @@ fn deterministic_across_thread_counts() {
         assert_eq!(ha, hb, "{m}: residual history");
     }
 }
+
+/// The overlapping block Jacobi (additive Schwarz) preconditioner as a dense matrix:
+/// column j is M^-1 e_j.
+fn preconditioner_matrix(pc: &dyn lmc_sph::precond::Preconditioner, n: usize) -> Mat<f64> {
+    let mut m = Mat::<f64>::zeros(n, n);
+    let mut e = vec![0.0; n];
+    let mut z = vec![0.0; n];
+    for j in 0..n {
+        e[j] = 1.0;
+        pc.apply(&e, &mut z, 1);
+        e[j] = 0.0;
+        for i in 0..n {
+            m[(i, j)] = z[i];
+        }
+    }
+    m
+}
+
+/// Additive Schwarz on a sheared lattice: M^-1 = sum_b R_b^T S_b^-1 R_b is symmetric to
+/// round-off and positive definite (smallest eigenvalue > 0, r.M^-1 r > 0 on random
+/// vectors), and equals that sum computed independently with faer's dense solves.
+#[test]
+fn overlapping_block_jacobi_is_additive_schwarz_and_spd() {
+    use lmc_sph::precond::{BlockJacobi, Overlap, Preconditioner};
+    let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
+    let n = c.len();
+    let s = c.assemble_sparse(Form::Symmetric);
+    for overlap in [
+        Overlap {
+            layers: 1,
+            coupling: 0.2,
+        },
+        Overlap {
+            layers: 2,
+            coupling: 0.0,
+        },
+    ] {
+        let pc = BlockJacobi::with_overlap(&s, c.spatial_blocks(64), overlap, Par::Rayon).unwrap();
+        // Every extended block is larger than its core for a sheared lattice.
+        let sizes: usize = pc.blocks().iter().map(|b| b.len()).sum();
+        assert!(sizes > n, "{overlap:?}: the blocks do not overlap");
+        let m = preconditioner_matrix(&pc, n);
+        let scale = (0..n).map(|i| m[(i, i)].abs()).fold(0.0, f64::max);
+        for i in 0..n {
+            for j in 0..i {
+                assert!(
+                    (m[(i, j)] - m[(j, i)]).abs() <= 1e-12 * scale,
+                    "{overlap:?}: M^-1 not symmetric at ({i}, {j})"
+                );
+            }
+        }
+        let eig = m.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
+        assert!(eig[0] > 0.0, "{overlap:?}: smallest eigenvalue {}", eig[0]);
+        let r = random_field(n, 1, 5);
+        let mut z = vec![0.0; n];
+        pc.apply(&r, &mut z, 1);
+        let rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+        assert!(rz > 0.0);
+
+        // The independent sum over blocks.
+        let dense = c.assemble_dense(Form::Symmetric);
+        let mut reference = vec![0.0; n];
+        for b in pc.blocks() {
+            let sb = Mat::<f64>::from_fn(b.len(), b.len(), |p, q| dense[(b[p], b[q])]);
+            let rb = Mat::<f64>::from_fn(b.len(), 1, |p, _| r[b[p]]);
+            let xb = sb.partial_piv_lu().solve(&rb);
+            for (p, &i) in b.iter().enumerate() {
+                reference[i] += xb[(p, 0)];
+            }
+        }
+        assert!(
+            rel_inf(&z, &reference) < 1e-9,
+            "{overlap:?}: {:e}",
+            rel_inf(&z, &reference)
+        );
+    }
+}
+
+/// No overlap, or an overlap whose coupling threshold admits no neighbour (an unsheared
+/// perturbed lattice has no pair closer than half a spacing, coupling exp(-0.25) < 0.99),
+/// reproduces plain block Jacobi bit for bit, on two columns.
+#[test]
+fn block_jacobi_without_effective_overlap_is_plain_block_jacobi_bit_for_bit() {
+    use lmc_sph::precond::{BlockJacobi, Overlap, Preconditioner};
+    let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 0.0);
+    let s = c.assemble_sparse(Form::Symmetric);
+    let plain = BlockJacobi::new(&s, c.spatial_blocks(64), Par::Rayon).unwrap();
+    let r = random_field(c.len(), 2, 9);
+    let mut z0 = vec![0.0; r.len()];
+    plain.apply(&r, &mut z0, 2);
+    for overlap in [
+        Overlap::NONE,
+        Overlap {
+            layers: 0,
+            coupling: 0.5,
+        },
+        Overlap {
+            layers: 3,
+            coupling: 0.99,
+        },
+    ] {
+        let pc = BlockJacobi::with_overlap(&s, c.spatial_blocks(64), overlap, Par::Seq).unwrap();
+        assert_eq!(pc.blocks(), plain.blocks(), "{overlap:?}");
+        let mut z = vec![0.0; r.len()];
+        pc.apply(&r, &mut z, 2);
+        let bits = |v: &[f64]| v.iter().map(|e| e.to_bits()).collect::<Vec<_>>();
+        assert!(bits(&z) == bits(&z0), "{overlap:?}: differs from plain");
+    }
+    // A coupling threshold outside [0, 1) is refused.
+    for coupling in [-0.1, 1.0, f64::NAN] {
+        let o = Overlap {
+            layers: 1,
+            coupling,
+        };
+        assert!(BlockJacobi::with_overlap(&s, c.spatial_blocks(64), o, Par::Seq).is_err());
+    }
+}
+
+/// The point of the overlap: on the sheared lattice, plain block Jacobi's iteration count
+/// grows with N (a close pair cut by a block boundary is missed, and their number grows like
+/// N), the overlapping one's does not. Deterministic counts (no timing); the margins are
+/// wide: measured (seed 11, through `VelocitySolver`) 147 -> 202 iterations plain and 28 -> 31
+/// with the default overlap, from N = 2500 to 10^4.
+#[test]
+fn overlapping_block_jacobi_iterations_do_not_grow_with_n() {
+    let iters = |n: usize, overlap: usize| {
+        let c = config2(Arrangement::Perturbed, n, KernelKind::Gaussian, 1.0, 1.0);
+        let v = shear_field(&c);
+        let mut cfg = VelocitySolverConfig {
+            method: Method::Cg,
+            precond: PrecondKind::BlockJacobi,
+            options: SolverOptions {
+                rtol: TOL,
+                max_iter: 5000,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        cfg.settings.block_overlap = overlap;
+        let mut x = vec![0.0; v.len()];
+        VelocitySolver::new(cfg, Par::Rayon)
+            .unwrap()
+            .solve(&c, &v, &mut x, 2)
+            .unwrap()
+            .iterations
+    };
+    let (small, large) = (iters(2500, 1), iters(10000, 1));
+    let (plain_small, plain_large) = (iters(2500, 0), iters(10000, 0));
+    eprintln!("overlap: {small} -> {large}; plain: {plain_small} -> {plain_large}");
+    assert!(
+        (large as f64) <= 1.3 * small as f64,
+        "overlap {small} -> {large}"
+    );
+    assert!(3 * large < plain_large, "{large} vs plain {plain_large}");
+}

@@ -4,7 +4,8 @@ use std::str::FromStr;
 use sprs::CsMat;
 
 use super::{
-    diagonal, BlockJacobi, Chebyshev, Exact, Ic0, Identity, Ilu0, Jacobi, Preconditioner, Ssor,
+    diagonal, BlockJacobi, Chebyshev, Exact, Ic0, Identity, Ilu0, Jacobi, Overlap, Preconditioner,
+    Ssor,
 };
 use crate::error::{Error, Result};
 use crate::operator::SparseOperator;
@@ -25,7 +26,8 @@ pub enum PrecondKind {
     Ilu0,
     /// Chebyshev polynomial.
     Chebyshev,
-    /// Dense inverses of spatially compact diagonal blocks.
+    /// Dense inverses of spatially compact diagonal blocks, overlapping by default
+    /// (additive Schwarz, `PrecondSettings::block_overlap`).
     BlockJacobi,
     /// Sparse direct factorisation.
     Exact,
@@ -92,6 +94,25 @@ pub struct PrecondSettings {
     pub chebyshev_degree: usize,
     /// Target particles per block of block Jacobi.
     pub block_size: usize,
+    /// Layers of matrix neighbours each block of block Jacobi is extended by (additive
+    /// Schwarz, see [`BlockJacobi`]); 0 is plain, non-overlapping block Jacobi. Default 1:
+    /// on the sheared lattice (docs/solvers.md §5) it cuts CG's iterations from 157 to 27 at
+    /// N = 10^4 and from 381 to 32 at N = 10^5, where plain block Jacobi grows 2.4x.
+    pub block_overlap: usize,
+    /// Only couplings a_ij >= this * sqrt(a_ii a_jj) extend a block (see [`Overlap`]).
+    /// Default 0.2 (for the Gaussian with constant h: neighbours within 1.27 h); 0 takes
+    /// every neighbour (fewer iterations, 19 at both N, but blocks about twice as large).
+    pub block_overlap_coupling: f64,
+}
+
+impl PrecondSettings {
+    /// The overlap of block Jacobi these settings ask for.
+    pub fn overlap(&self) -> Overlap {
+        Overlap {
+            layers: self.block_overlap,
+            coupling: self.block_overlap_coupling,
+        }
+    }
 }
 
 impl Default for PrecondSettings {
@@ -100,6 +121,8 @@ impl Default for PrecondSettings {
             ssor_omega: 1.0,
             chebyshev_degree: 4,
             block_size: 64,
+            block_overlap: 1,
+            block_overlap_coupling: 0.2,
         }
     }
 }
@@ -133,7 +156,12 @@ pub fn build(
         PrecondKind::BlockJacobi => {
             let blocks = blocks
                 .unwrap_or_else(|| BlockJacobi::index_blocks(pmat.rows(), settings.block_size));
-            Box::new(BlockJacobi::new(pmat, blocks, par)?)
+            Box::new(BlockJacobi::with_overlap(
+                pmat,
+                blocks,
+                settings.overlap(),
+                par,
+            )?)
         }
         PrecondKind::Exact => Box::new(Exact::new(pmat, symmetric)?),
     })

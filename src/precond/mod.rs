@@ -12,7 +12,7 @@ mod kind;
 mod policy;
 mod ssor;
 
-pub use block_jacobi::BlockJacobi;
+pub use block_jacobi::{BlockJacobi, Overlap};
 pub use chebyshev::Chebyshev;
 pub use exact::Exact;
 pub use ic0::Ic0;
