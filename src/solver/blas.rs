@@ -56,6 +56,65 @@ impl Reducer {
         }
     }
 
+    /// The CG step in one pass: `x[:, c] += a[c] p[:, c]`, `r[:, c] -= a[c] q[:, c]`, then
+    /// `out[c] = ||W r[:, c]||_2` of the updated r. The same bits as [`axpy`] twice followed
+    /// by [`Reducer::norm`] (same operations, same chunks, same summation order), with one
+    /// pass over memory instead of three.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn step_and_norm(
+        &mut self,
+        a: &[f64],
+        p: &[f64],
+        q: &[f64],
+        x: &mut [f64],
+        r: &mut [f64],
+        w: Option<&[f64]>,
+        out: &mut [f64],
+    ) {
+        let k = self.ncols;
+        let rows = CHUNK_ROWS * k;
+        let chunk = |(ci, ((part, xs), rs)): (usize, ((&mut [f64], &mut [f64]), &mut [f64]))| {
+            part.fill(0.0);
+            let lo = ci * CHUNK_ROWS;
+            let (pc, qc) = (&p[lo * k..lo * k + xs.len()], &q[lo * k..lo * k + rs.len()]);
+            for (e, v) in xs.iter_mut().enumerate() {
+                *v += a[e % k] * pc[e];
+            }
+            for (e, v) in rs.iter_mut().enumerate() {
+                *v += -a[e % k] * qc[e];
+            }
+            for (li, row) in rs.chunks(k).enumerate() {
+                let ww = w.map_or(1.0, |w| w[lo + li] * w[lo + li]);
+                for c in 0..k {
+                    part[c] += ww * row[c] * row[c];
+                }
+            }
+        };
+        let nchunks = x.len().div_ceil(rows);
+        let parts = &mut self.partials[..nchunks * k];
+        match self.par {
+            Par::Seq => parts
+                .chunks_mut(k)
+                .zip(x.chunks_mut(rows))
+                .zip(r.chunks_mut(rows))
+                .enumerate()
+                .for_each(chunk),
+            Par::Rayon => parts
+                .par_chunks_mut(k)
+                .zip(x.par_chunks_mut(rows))
+                .zip(r.par_chunks_mut(rows))
+                .enumerate()
+                .for_each(chunk),
+        }
+        out[..k].fill(0.0);
+        for part in self.partials[..nchunks * k].chunks(k) {
+            for c in 0..k {
+                out[c] += part[c];
+            }
+        }
+        out[..k].iter_mut().for_each(|v| *v = v.sqrt());
+    }
+
     /// `out[c] = ||W x[:, c]||_2`.
     pub(crate) fn norm(&mut self, x: &[f64], w: Option<&[f64]>, out: &mut [f64]) {
         self.dot(x, x, w, out);

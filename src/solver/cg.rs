@@ -4,7 +4,7 @@
 //! ||W r|| is exactly ||v - A xdot||. Non-positive curvature p.Sp <= 0 or r.M^-1 r <= 0 stops
 //! the solve with its reason instead of producing garbage.
 
-use super::blas::{axpy, xpby};
+use super::blas::xpby;
 use super::monitor::Monitor;
 use super::tracker::Tracker;
 use super::{LinearSystem, SolveStats, SolverOptions, StopReason, Workspace};
@@ -81,10 +81,8 @@ pub fn cg(
                     alpha[c] = 0.0;
                 }
             }
-            axpy(par, &alpha, p, x, k);
-            alpha.iter_mut().for_each(|a| *a = -*a);
-            axpy(par, &alpha, q, r, k);
-            red.norm(r, sys.weights, &mut norms);
+            // x += alpha p, r -= alpha q and ||W r|| in one pass.
+            red.step_and_norm(&alpha, p, q, x, r, sys.weights, &mut norms);
             done = t.update(&norms);
             if let Some(reason) = t.record() {
                 return t.finish(reason, x);
