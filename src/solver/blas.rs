@@ -73,7 +73,8 @@ impl Reducer {
     ) {
         let k = self.ncols;
         let rows = CHUNK_ROWS * k;
-        let chunk = |(ci, ((part, xs), rs)): (usize, ((&mut [f64], &mut [f64]), &mut [f64]))| {
+        type Chunk<'a> = (usize, ((&'a mut [f64], &'a mut [f64]), &'a mut [f64]));
+        let chunk = |(ci, ((part, xs), rs)): Chunk<'_>| {
             part.fill(0.0);
             let lo = ci * CHUNK_ROWS;
             let (pc, qc) = (&p[lo * k..lo * k + xs.len()], &q[lo * k..lo * k + rs.len()]);
