@@ -1,7 +1,8 @@
 //! Setup + solve time of Eq. (1) for the preconditioners that matter, on the ill-conditioned
 //! systems met in practice: a 2D perturbed lattice sheared to T = 1, Gaussian h = spacing,
-//! shear field, tolerance 1e-10. CG with none / ic0 / block-jacobi / chebyshev / ssor and
-//! GMRES with ilu0, at N = 1e4 (and 1e5 with `LMC_BENCH_LARGE=1`).
+//! shear field, tolerance 1e-10. CG with none / ic0 / block-jacobi (overlapping, the default,
+//! and without overlap) / chebyshev / ssor and GMRES with ilu0, at N = 1e4 (and 1e5 with
+//! `LMC_BENCH_LARGE=1`).
 //!
 //! Each sample is one solve from zero with the preconditioner rebuilt (policy `Always`), so
 //! the time is the time to solution, setup included. Sample counts are criterion's minimum.
@@ -19,13 +20,15 @@ use lmc_sph::prelude::*;
 use lmc_sph::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
 use lmc_sph::solver::{Method, SolverOptions, VelocitySolver, VelocitySolverConfig};
 
-const PAIRS: [(Method, PrecondKind); 6] = [
-    (Method::Cg, PrecondKind::None),
-    (Method::Cg, PrecondKind::Ic0),
-    (Method::Cg, PrecondKind::BlockJacobi),
-    (Method::Cg, PrecondKind::Chebyshev),
-    (Method::Cg, PrecondKind::Ssor),
-    (Method::Gmres, PrecondKind::Ilu0),
+/// (method, preconditioner, block overlap: None for the default).
+const PAIRS: [(Method, PrecondKind, Option<usize>); 7] = [
+    (Method::Cg, PrecondKind::None, None),
+    (Method::Cg, PrecondKind::Ic0, None),
+    (Method::Cg, PrecondKind::BlockJacobi, None),
+    (Method::Cg, PrecondKind::BlockJacobi, Some(0)),
+    (Method::Cg, PrecondKind::Chebyshev, None),
+    (Method::Cg, PrecondKind::Ssor, None),
+    (Method::Gmres, PrecondKind::Ilu0, None),
 ];
 
 fn sheared(n: usize) -> Configuration<2> {
@@ -56,8 +59,8 @@ fn bench(c: &mut Criterion) {
             .sample_size(10)
             .warm_up_time(Duration::from_millis(100))
             .measurement_time(Duration::from_secs(5));
-        for (method, precond) in PAIRS {
-            let cfg = VelocitySolverConfig {
+        for (method, precond, overlap) in PAIRS {
+            let mut cfg = VelocitySolverConfig {
                 method,
                 precond,
                 policy: RebuildPolicy::Always,
@@ -68,18 +71,25 @@ fn bench(c: &mut Criterion) {
                 },
                 ..Default::default()
             };
+            let label = match overlap {
+                Some(o) => {
+                    cfg.settings.block_overlap = o;
+                    format!("{precond}-overlap{o}")
+                }
+                None => precond.name().to_string(),
+            };
             let mut solver = VelocitySolver::new(cfg, Par::Rayon).expect("a sound pair");
             let mut xdot = vec![0.0; v.len()];
             // Report the work once, outside the timing.
             match solver.solve(&config, &v, &mut xdot, 2) {
                 Ok(s) => eprintln!(
-                    "N = {n} {method}+{precond}: {} iterations, setup {:.3} s, solve {:.3} s, \
+                    "N = {n} {method}+{label}: {} iterations, setup {:.3} s, solve {:.3} s, \
                      true residual {:.2e}",
                     s.iterations, s.setup_seconds, s.solve_seconds, s.true_residual
                 ),
-                Err(e) => eprintln!("N = {n} {method}+{precond}: {e}"),
+                Err(e) => eprintln!("N = {n} {method}+{label}: {e}"),
             }
-            group.bench_function(BenchmarkId::new(method.name(), precond.name()), |b| {
+            group.bench_function(BenchmarkId::new(method.name(), &label), |b| {
                 b.iter(|| {
                     xdot.fill(0.0);
                     // A failure is timed too (it is reported above).
