@@ -685,12 +685,7 @@ fn check_strategies<const D: usize>(name: &str, c: &Configuration<D>) {
                     let yc = apply(&op, &xc, 1);
                     for i in 0..n {
                         let (a, b) = (y[i * ncols + col], yc[i]);
-                        if s == Strategy::CachedWeights {
-                            // The one-column path is a separate summation loop (same order).
-                            assert!((a - b).abs() <= rt * scale[i * ncols + col]);
-                        } else {
-                            assert_eq!(a.to_bits(), b.to_bits(), "{name} {s} col {col}");
-                        }
+                        assert_eq!(a.to_bits(), b.to_bits(), "{name} {s} col {col}");
                     }
                 }
             }

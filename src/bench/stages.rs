@@ -18,7 +18,7 @@ use crate::geometry::Domain;
 use crate::kernel::{Kernel, KernelKind};
 use crate::neighbours::{KdTreeSearch, NeighbourList};
 use crate::operator::{CachedWeights, Form, LinearOperator, Strategy};
-use crate::par::{for_each_row, Par};
+use crate::par::Par;
 use crate::particles::Particles;
 use crate::precond::{self, PrecondKind, PrecondSettings, Preconditioner};
 use crate::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
@@ -229,27 +229,10 @@ pub(crate) fn best_of<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     (best, last.expect("at least one repetition"))
 }
 
-/// The summation density of a configuration again (the same loop as the configuration's
-/// own: one pass over the neighbour lists), to time the density stage on its own.
+/// The summation density of a configuration again (the configuration's own loop), to time
+/// the density stage on its own.
 pub fn density_pass<const D: usize>(config: &Configuration<D>) -> Vec<f64> {
-    let x = config.particles().positions();
-    let m = config.particles().masses();
-    let h = config.particles().h();
-    let list = config.neighbours();
-    let domain = config.domain();
-    let kernel = config.kernel();
-    let mut rho = vec![0.0; config.len()];
-    for_each_row(config.par(), &mut rho, 1, |i, out| {
-        out[0] = list
-            .row(i)
-            .iter()
-            .map(|&j| {
-                let j = j as usize;
-                m[j] * kernel.pair_weight(domain.distance_sq(&x[i], &x[j]), h[i], h[j])
-            })
-            .sum();
-    });
-    rho
+    config.compute_density_on(crate::simd::wide())
 }
 
 /// The stages of one step at one thread count.

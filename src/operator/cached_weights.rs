@@ -93,19 +93,37 @@ impl LinearOperator for CachedWeights {
 
     fn apply(&self, x: &[f64], y: &mut [f64], ncols: usize) {
         check_shapes(self.nrows(), x, y, ncols);
-        for_each_row(self.par, y, ncols, |i, yi| {
-            let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
-            let idx = &self.indices[lo..hi];
-            let val = &self.values[lo..hi];
-            if ncols == 1 {
-                yi[0] = idx.iter().zip(val).map(|(&j, &w)| w * x[j as usize]).sum();
-            } else {
+        match ncols {
+            1 => self.rows::<1>(x, y),
+            2 => self.rows::<2>(x, y),
+            3 => self.rows::<3>(x, y),
+            k => for_each_row(self.par, y, k, |i, yi| {
                 yi.fill(0.0);
-                for (&j, &w) in idx.iter().zip(val) {
+                let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+                for (&j, &w) in self.indices[lo..hi].iter().zip(&self.values[lo..hi]) {
                     let j = j as usize;
-                    super::axpy_row(yi, w, &x[j * ncols..(j + 1) * ncols]);
+                    super::axpy_row(yi, w, &x[j * k..(j + 1) * k]);
+                }
+            }),
+        }
+    }
+}
+
+impl CachedWeights {
+    /// The product with `K` columns fixed at compile time: a register accumulator per row and
+    /// one contiguous load of x_j per entry, so that the D velocity columns cost about one
+    /// column's memory traffic. Each column is summed in entry order, as with one column.
+    fn rows<const K: usize>(&self, x: &[f64], y: &mut [f64]) {
+        for_each_row(self.par, y, K, |i, yi| {
+            let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+            let mut acc = [0.0; K];
+            for (&j, &w) in self.indices[lo..hi].iter().zip(&self.values[lo..hi]) {
+                let xj: &[f64; K] = x[j as usize * K..][..K].try_into().expect("K entries");
+                for c in 0..K {
+                    acc[c] += w * xj[c];
                 }
             }
+            yi.copy_from_slice(&acc);
         });
     }
 }

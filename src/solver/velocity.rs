@@ -13,7 +13,9 @@ use crate::precond::{self, Exact, PrecondKind, PrecondSettings, Preconditioner, 
 /// What the Eq. (1) solve uses.
 ///
 /// A solve that returns `Ok` meets `options.rtol` in both the 2-norm and the max norm of the
-/// relative residual ||v - A xdot|| / ||v||, measured by a fresh application of A: the
+/// relative residual ||v - A xdot|| / ||v||, measured by a fresh application of A (through
+/// the configured strategy; cached weights are checked by the cached-neighbours operator, the
+/// same A with the kernel evaluated anew, so nothing is stored twice): the
 /// recurrence monitors the 2-norm, and when the max norm is still above the tolerance the
 /// solve continues from where it stopped with a tighter inner tolerance.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -328,6 +330,12 @@ fn measure<const D: usize>(
 ) {
     let n = config.len();
     check.resize(n * k, 0.0);
+    // Cached weights would store A's coefficients afresh (nnz values allocated, then used
+    // once); the cached-neighbours operator is the same A evaluated on the fly from the lists.
+    let strategy = match strategy {
+        Strategy::CachedWeights => Strategy::CachedNeighbours,
+        s => s,
+    };
     let a = config.operator(strategy, Form::Average);
     a.apply(xdot, check, k);
     stats.operator_applications += 1;
