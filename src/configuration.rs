@@ -5,7 +5,7 @@
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
 use crate::kernel::Kernel;
-use crate::neighbours::{KdTreeSearch, NeighbourList};
+use crate::neighbours::{CellList, KdTreeSearch, NeighbourList};
 use crate::operator::pair::{dispatch, PairFactors, Shape, Visit};
 use crate::operator::{
     assemble, CachedNeighbours, CachedWeights, Form, LinearOperator, OnTheFly, Strategy,
@@ -72,7 +72,12 @@ impl<const D: usize> Configuration<D> {
         domain.check_support(kernel.support_over_h() * particles.h_max())?;
         domain.wrap_all(particles.positions_mut())?;
         let search = KdTreeSearch::new(particles.positions(), &domain)?;
-        let neighbours = NeighbourList::build(&search, &particles, &domain, &kernel, par);
+        // The lists through a cell grid (a few times faster than kd-tree queries at the
+        // support radius; the same lists, as both only propose candidates); the tree stays
+        // for on-the-fly queries.
+        let radius = kernel.support_over_h() * particles.h_max();
+        let cells = CellList::new(particles.positions(), &domain, radius)?;
+        let neighbours = NeighbourList::build(&cells, &particles, &domain, &kernel, par);
         let factors = PairFactors::new(&kernel, particles.h(), particles.has_uniform_h());
         let mut config = Configuration {
             particles,

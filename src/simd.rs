@@ -357,3 +357,30 @@ pub(crate) fn row_mass_sum<const WIDE: bool>(w: &[f64], row: &[u32], m: &[f64]) 
     }
     (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
 }
+
+/// `out[b] = |x_i - x_row[b]|^2` (minimum image; the same bits as
+/// [`Domain::distance_sq`](crate::geometry::Domain::distance_sq)), in the AVX2 build when
+/// `WIDE`. Every index in `row` must be below `pos.len()` (checked: the candidates of a
+/// search are not trusted).
+#[inline(always)]
+pub(crate) fn row_distance_sq<const WIDE: bool, const D: usize>(
+    domain: &crate::geometry::Domain<D>,
+    xi: &[f64; D],
+    pos: &[[f64; D]],
+    row: &[u32],
+    out: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if WIDE && pos.len().saturating_mul(D) < 1 << 31 {
+        let n = pos.len();
+        assert!(
+            row.iter().all(|&j| (j as usize) < n),
+            "candidate index out of range"
+        );
+        // SAFETY: the indices are checked above, and N * D < 2^31 in the condition; times 1.0
+        // is exact, so these are the plain squared distances.
+        unsafe { row_q2_avx2(domain, xi, pos, row, 1.0, out) };
+        return;
+    }
+    row_q2(domain, xi, pos, row, 1.0, out);
+}

@@ -1,9 +1,11 @@
-//! Neighbour search: the kd-tree lists equal the brute-force lists exactly in every kind of box
+//! Neighbour search: the kd-tree and cell-grid lists equal the brute-force lists exactly in every kind of box
 //! and arrangement, the predicate agrees with an explicit sum over periodic images, and bad
 //! input is an error value, never a panic.
 
 use lmc_sph::error::Error;
-use lmc_sph::neighbours::{interacts, BruteForce, KdTreeSearch, NeighbourList, NeighbourSearch};
+use lmc_sph::neighbours::{
+    interacts, BruteForce, CellList, KdTreeSearch, NeighbourList, NeighbourSearch,
+};
 use lmc_sph::prelude::*;
 use lmc_sph::problems::{arrange, lattice_dims, unit_box_particles, Arrangement};
 use lmc_sph::rng::Rng;
@@ -31,6 +33,14 @@ fn check_lists<const D: usize>(
     let tree = KdTreeSearch::new(c.particles().positions(), c.domain()).unwrap();
     let seq = NeighbourList::build(&tree, c.particles(), c.domain(), c.kernel(), Par::Seq);
     assert_eq!(&seq, &reference);
+    // And from cell grids at the support radius and at a smaller one (several cells each
+    // way), sequentially.
+    let radius = kernel.support_over_h() * c.particles().h_max();
+    for r in [radius, 0.3 * radius] {
+        let cells = CellList::new(c.particles().positions(), c.domain(), r).unwrap();
+        let seq = NeighbourList::build(&cells, c.particles(), c.domain(), c.kernel(), Par::Seq);
+        assert_eq!(&seq, &reference, "cell grid at radius {r}");
+    }
 
     let list = c.neighbours();
     let x = c.particles().positions();

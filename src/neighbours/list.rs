@@ -18,36 +18,19 @@ pub struct NeighbourList {
 impl NeighbourList {
     /// Builds the lists of every particle through `search`, keeping the pairs for which
     /// [`interacts`] holds under `kernel`'s support.
-    pub fn build<const D: usize, S: NeighbourSearch<D> + ?Sized>(
-        search: &S,
+    pub fn build<const D: usize>(
+        search: &dyn NeighbourSearch<D>,
         particles: &Particles<D>,
         domain: &Domain<D>,
         kernel: &Kernel,
         par: Par,
     ) -> Self {
         let n = particles.len();
-        let x = particles.positions();
-        let h = particles.h();
         let kappa = kernel.support_over_h();
         let radius = kappa * particles.h_max();
+        let wide = crate::simd::wide();
         let rows = |lo: usize, hi: usize| {
-            let mut counts = Vec::with_capacity(hi - lo);
-            let mut idx = Vec::new();
-            let mut row = Vec::new();
-            for i in lo..hi {
-                row.clear();
-                search.for_each_candidate(&x[i], radius, &mut |j| {
-                    let r2 = domain.distance_sq(&x[i], &x[j as usize]);
-                    if interacts(r2, kappa, h[i], h[j as usize]) {
-                        row.push(j);
-                    }
-                });
-                row.sort_unstable();
-                row.dedup();
-                counts.push(row.len());
-                idx.extend_from_slice(&row);
-            }
-            (counts, idx)
+            build_rows::<D>(wide, search, particles, domain, kappa, radius, lo, hi)
         };
         let chunks: Vec<(usize, usize)> = (0..n)
             .step_by(ROW_CHUNK)
@@ -108,4 +91,83 @@ impl NeighbourList {
         let max = counts.max().unwrap_or(0);
         (min, self.nnz() as f64 / self.len().max(1) as f64, max)
     }
+}
+
+crate::simd::multiversion! {
+    /// The rows `lo..hi`, on the widest instruction set the CPU has.
+    fn build_rows / build_rows_wide = build_body<; const D: usize>(
+        search: &dyn NeighbourSearch<D>,
+        particles: &Particles<D>,
+        domain: &Domain<D>,
+        kappa: f64,
+        radius: f64,
+        lo: usize,
+        hi: usize,
+    ) -> (Vec<usize>, Vec<u32>)
+}
+
+/// Candidates of each row from `search`, kept by [`interacts`], sorted. With one h the
+/// squared distances of a row's candidates are computed in one vectorised pass and compared
+/// with the one support radius (the same comparison `interacts` makes).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn build_body<const WIDE: bool, const D: usize>(
+    search: &dyn NeighbourSearch<D>,
+    particles: &Particles<D>,
+    domain: &Domain<D>,
+    kappa: f64,
+    radius: f64,
+    lo: usize,
+    hi: usize,
+) -> (Vec<usize>, Vec<u32>) {
+    let x = particles.positions();
+    let h = particles.h();
+    let uniform = particles.has_uniform_h() && !h.is_empty();
+    let mut counts = Vec::with_capacity(hi - lo);
+    let mut idx = Vec::new();
+    let mut cand = Vec::new();
+    let mut d2 = Vec::new();
+    for i in lo..hi {
+        cand.clear();
+        search.candidates_into(&x[i], radius, &mut cand);
+        let start = idx.len();
+        if uniform {
+            let r = kappa * h[i];
+            let r2max = r * r;
+            d2.resize(cand.len(), 0.0);
+            crate::simd::row_distance_sq::<WIDE, D>(domain, &x[i], x, &cand, &mut d2);
+            // Branch-free compaction: about a third of the candidates pass, unpredictably.
+            idx.resize(start + cand.len(), 0);
+            let out = &mut idx[start..];
+            let mut kept = 0;
+            for (&j, &d) in cand.iter().zip(&d2) {
+                out[kept] = j;
+                kept += (d < r2max) as usize;
+            }
+            idx.truncate(start + kept);
+        } else {
+            idx.extend(cand.iter().copied().filter(|&j| {
+                let r2 = domain.distance_sq(&x[i], &x[j as usize]);
+                interacts(r2, kappa, h[i], h[j as usize])
+            }));
+        }
+        let row = &mut idx[start..];
+        row.sort_unstable();
+        let len = start + dedup_sorted(row);
+        idx.truncate(len);
+        counts.push(len - start);
+    }
+    (counts, idx)
+}
+
+/// Removes repeats from a sorted slice in place; returns the length kept.
+fn dedup_sorted(row: &mut [u32]) -> usize {
+    let mut kept = 0;
+    for k in 0..row.len() {
+        if k == 0 || row[k] != row[kept - 1] {
+            row[kept] = row[k];
+            kept += 1;
+        }
+    }
+    kept
 }

@@ -1,14 +1,16 @@
 //! Neighbour search: candidates from a spatial index, the exact pair predicate applied here.
 //!
-//! A search structure ([`KdTreeSearch`], or the O(N^2) [`BruteForce`] reference) only proposes
+//! A search structure ([`KdTreeSearch`], [`CellList`], or the O(N^2) [`BruteForce`] reference) only proposes
 //! candidates within a radius; whether a pair interacts is decided by one predicate on the
 //! minimum-image distance ([`interacts`]), so every search gives exactly the same lists.
 
 mod brute_force;
+mod cell_list;
 mod kdtree;
 mod list;
 
 pub use brute_force::BruteForce;
+pub use cell_list::CellList;
 pub use kdtree::KdTreeSearch;
 pub use list::NeighbourList;
 
@@ -17,6 +19,12 @@ pub trait NeighbourSearch<const D: usize>: Sync {
     /// Calls `f(j)` for every particle j whose minimum-image distance to `point` is at most
     /// `radius` (possibly for a few more: the caller filters).
     fn for_each_candidate(&self, point: &[f64; D], radius: f64, f: &mut dyn FnMut(u32));
+
+    /// Appends the candidates of [`Self::for_each_candidate`], in the same order, to `out`
+    /// (a search that holds them in runs, such as [`CellList`], copies whole runs).
+    fn candidates_into(&self, point: &[f64; D], radius: f64, out: &mut Vec<u32>) {
+        self.for_each_candidate(point, radius, &mut |j| out.push(j));
+    }
 }
 
 /// The pair predicate: particles at squared distance `r2` with smoothing lengths `hi`, `hj`

@@ -1,0 +1,229 @@
+use super::NeighbourSearch;
+use crate::error::{Error, Result};
+use crate::geometry::Domain;
+
+/// Relative slack on the query radius (see the kd-tree's).
+const RADIUS_SLACK: f64 = 1e-9;
+
+/// Candidate search through a uniform grid of cells at least one search radius wide (a
+/// cell-linked list): a query visits the 3^D cells around the point (more for a radius
+/// beyond the one the grid was built for), wrapping on periodic axes.
+///
+/// Particles are stored by cell and, within a cell, by index, and cells are visited in a
+/// fixed order, so the candidates come out in the same order on every run. Cheaper than a
+/// tree query when the radius is the support (a handful of particles per cell); the
+/// configuration builds its neighbour lists with it.
+///
+/// ```
+/// use lmc_sph::geometry::Domain;
+/// use lmc_sph::neighbours::{CellList, NeighbourSearch};
+/// let pts = [[0.05, 0.5], [0.95, 0.5], [0.5, 0.5]];
+/// let cells = CellList::new(&pts, &Domain::<2>::periodic_unit(), 0.2).unwrap();
+/// let mut near = Vec::new();
+/// cells.for_each_candidate(&[0.0, 0.5], 0.2, &mut |j| near.push(j));
+/// near.sort();
+/// assert_eq!(near, vec![0, 1]); // 0.95 is 0.05 away through the periodic face
+/// ```
+#[derive(Debug, Clone)]
+pub struct CellList<const D: usize> {
+    periodic: [bool; D],
+    /// Lower corner of the grid: 0 on periodic axes, the smallest coordinate on open ones.
+    origin: [f64; D],
+    /// Cell edge per axis (at least the build radius).
+    edge: [f64; D],
+    inv_edge: [f64; D],
+    /// Cells per axis.
+    dims: [usize; D],
+    /// `items[starts[c]..starts[c + 1]]`: the particles of cell c (row-major cell index).
+    starts: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl<const D: usize> CellList<D> {
+    /// Bins `positions` (inside `[0, L)` on periodic axes, finite elsewhere) into cells at
+    /// least `radius` wide.
+    pub fn new(positions: &[[f64; D]], domain: &Domain<D>, radius: f64) -> Result<Self> {
+        if !(radius > 0.0 && radius.is_finite()) {
+            return Err(Error::invalid(
+                "radius",
+                format!("must be positive and finite, got {radius}"),
+            ));
+        }
+        if positions.len() >= u32::MAX as usize {
+            return Err(Error::NeighbourSearch(
+                "too many particles for u32 indices".into(),
+            ));
+        }
+        let periodic = *domain.periodic();
+        let lengths = *domain.lengths();
+        let mut lo = [f64::INFINITY; D];
+        let mut hi = [f64::NEG_INFINITY; D];
+        for (i, p) in positions.iter().enumerate() {
+            for k in 0..D {
+                let ok = p[k].is_finite() && (!periodic[k] || (0.0..lengths[k]).contains(&p[k]));
+                if !ok {
+                    return Err(Error::NeighbourSearch(format!(
+                        "particle {i} lies outside the box on axis {k} ({})",
+                        p[k]
+                    )));
+                }
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let mut origin = [0.0; D];
+        let mut extent = [0.0; D];
+        for k in 0..D {
+            if periodic[k] {
+                extent[k] = lengths[k];
+            } else if !positions.is_empty() {
+                origin[k] = lo[k];
+                extent[k] = hi[k] - lo[k];
+            }
+        }
+        // Cells per axis: as many as fit at one radius each, but no more cells in all than a
+        // few per particle (sparse open boxes would otherwise get mostly empty cells).
+        let cap = 4 * positions.len() + 64;
+        // A little wider than the radius, so that a query at that radius (with its rounding
+        // slack) reaches one cell each way, not two.
+        let mut width = radius * (1.0 + 1e-6);
+        let dims = loop {
+            let dims: [usize; D] = std::array::from_fn(|k| {
+                let n = (extent[k] / width).floor();
+                if n >= 1.0 {
+                    n.min(1e9) as usize
+                } else {
+                    1
+                }
+            });
+            let total = dims.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
+            match total {
+                Some(t) if t <= cap => break dims,
+                _ => width *= 2.0,
+            }
+        };
+        let edge: [f64; D] = std::array::from_fn(|k| {
+            if periodic[k] {
+                extent[k] / dims[k] as f64
+            } else {
+                // Open axes: the grid covers the points; beyond it, cells are clamped.
+                (extent[k] / dims[k] as f64).max(width)
+            }
+        });
+        let inv_edge = std::array::from_fn(|k| 1.0 / edge[k]);
+        let mut grid = CellList {
+            periodic,
+            origin,
+            edge,
+            inv_edge,
+            dims,
+            starts: Vec::new(),
+            items: Vec::new(),
+        };
+        // Counting sort by cell: stable, so each cell lists its particles in index order.
+        let ncells: usize = dims.iter().product();
+        let cell_of: Vec<u32> = positions.iter().map(|p| grid.cell_of(p) as u32).collect();
+        let mut starts = vec![0u32; ncells + 1];
+        for &c in &cell_of {
+            starts[c as usize + 1] += 1;
+        }
+        for c in 0..ncells {
+            starts[c + 1] += starts[c];
+        }
+        let mut next = starts.clone();
+        let mut items = vec![0u32; positions.len()];
+        for (i, &c) in cell_of.iter().enumerate() {
+            items[next[c as usize] as usize] = i as u32;
+            next[c as usize] += 1;
+        }
+        grid.starts = starts;
+        grid.items = items;
+        Ok(grid)
+    }
+
+    /// The cell coordinate of `x` on axis `k`, not wrapped or clamped.
+    fn coord(&self, x: f64, k: usize) -> isize {
+        ((x - self.origin[k]) * self.inv_edge[k]).floor() as isize
+    }
+
+    /// The row-major index of the cell holding a stored particle (clamped to the grid, which
+    /// only moves rounding cases at the upper faces into the last cell).
+    fn cell_of(&self, p: &[f64; D]) -> usize {
+        let mut c = 0;
+        for k in 0..D {
+            let ck = self.coord(p[k], k).clamp(0, self.dims[k] as isize - 1) as usize;
+            c = c * self.dims[k] + ck;
+        }
+        c
+    }
+
+    /// Number of cells.
+    pub fn num_cells(&self) -> usize {
+        self.starts.len() - 1
+    }
+
+    /// The cell edges per axis.
+    pub fn edges(&self) -> [f64; D] {
+        self.edge
+    }
+}
+
+impl<const D: usize> NeighbourSearch<D> for CellList<D> {
+    fn for_each_candidate(&self, point: &[f64; D], radius: f64, f: &mut dyn FnMut(u32)) {
+        self.for_each_run(point, radius, |run| run.iter().for_each(|&j| f(j)));
+    }
+
+    fn candidates_into(&self, point: &[f64; D], radius: f64, out: &mut Vec<u32>) {
+        self.for_each_run(point, radius, |run| out.extend_from_slice(run));
+    }
+}
+
+impl<const D: usize> CellList<D> {
+    /// Calls `f` with the particles of every cell a query at `point` and `radius` visits.
+    fn for_each_run(&self, point: &[f64; D], radius: f64, mut f: impl FnMut(&[u32])) {
+        // Per axis: the first cell and how many to visit (wrapping on periodic axes).
+        let mut first = [0isize; D];
+        let mut count = [0usize; D];
+        for k in 0..D {
+            // Rounding slack as in the kd-tree: never lose a pair at the radius.
+            let reach = (radius * (1.0 + RADIUS_SLACK) * self.inv_edge[k])
+                .ceil()
+                .max(1.0);
+            let reach = if reach < 1e9 {
+                reach as isize
+            } else {
+                1_000_000_000
+            };
+            let c = self.coord(point[k], k);
+            let n = self.dims[k] as isize;
+            if self.periodic[k] {
+                if 2 * reach + 1 >= n {
+                    (first[k], count[k]) = (0, n as usize);
+                } else {
+                    (first[k], count[k]) = (c - reach, (2 * reach + 1) as usize);
+                }
+            } else {
+                let lo = c.saturating_sub(reach).max(0);
+                let hi = c.saturating_add(reach).min(n - 1);
+                if lo > hi {
+                    return;
+                }
+                (first[k], count[k]) = (lo, (hi - lo + 1) as usize);
+            }
+        }
+        let total: usize = count.iter().product();
+        for combo in 0..total {
+            let mut rest = combo;
+            let mut cell = 0usize;
+            for k in 0..D {
+                let off = rest % count[k];
+                rest /= count[k];
+                let n = self.dims[k] as isize;
+                let ck = (first[k] + off as isize).rem_euclid(n) as usize;
+                cell = cell * self.dims[k] + ck;
+            }
+            let (a, b) = (self.starts[cell] as usize, self.starts[cell + 1] as usize);
+            f(&self.items[a..b]);
+        }
+    }
+}
