@@ -1,6 +1,7 @@
-//! One particle configuration ready for Eq. (1): particles in their box, a kernel, the kd-tree,
-//! the neighbour lists and the summation density, all built once and shared by every operator,
-//! preconditioner and diagnostic of that configuration.
+//! One particle configuration ready for Eq. (1): particles in their box, a kernel, the kd-tree
+//! (for on-the-fly queries), the neighbour lists (built through a cell grid) and the summation
+//! density, all built once and shared by every operator, preconditioner and diagnostic of that
+//! configuration.
 
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
