@@ -512,3 +512,197 @@ fn overlapping_block_jacobi_iterations_do_not_grow_with_n() {
     );
     assert!(3 * large < plain_large, "{large} vs plain {plain_large}");
 }
+
+/// A symmetric matrix on which IC(0) drops no fill in the natural, the strong-first and the
+/// reverse Cuthill-McKee order: two strongly coupled pairs (coupling 0.9, eliminated first
+/// by `StrongFirst { threshold: 0.75 }`) on interleaved indices, and a weakly coupled path
+/// (coupling 0.25) through the other rows in increasing order. Eliminating a pair row or a
+/// path end creates no new edge, so every order that keeps the path's rows in path order
+/// (natural, strong-first: a stable partition; RCM: breadth first from a path end) factors
+/// exactly.
+fn pairs_and_path() -> sprs::CsMat<f64> {
+    let n = 12;
+    let mut t = sprs::TriMat::new((n, n));
+    for i in 0..n {
+        t.add_triplet(i, i, 2.0 + 0.1 * i as f64);
+    }
+    let mut couple = |i: usize, j: usize, c: f64| {
+        let a = c * ((2.0 + 0.1 * i as f64) * (2.0 + 0.1 * j as f64)).sqrt();
+        t.add_triplet(i, j, a);
+        t.add_triplet(j, i, a);
+    };
+    couple(1, 6, 0.9);
+    couple(3, 9, 0.9);
+    let path = [0, 2, 4, 5, 7, 8, 10, 11];
+    for w in path.windows(2) {
+        couple(w[0], w[1], 0.25);
+    }
+    t.to_csr()
+}
+
+/// P^T L L^T P as a dense matrix in the original indices.
+fn reassembled(pc: &lmc_sph::precond::Ic0, n: usize) -> Vec<f64> {
+    let l = pc.factor();
+    let perm: Vec<usize> = pc
+        .permutation()
+        .map_or_else(|| (0..n).collect(), |p| p.to_vec());
+    let mut dense_l = vec![0.0; n * n];
+    for (i, row) in l.outer_iterator().enumerate() {
+        for (j, &v) in row.iter() {
+            dense_l[i * n + j] = v;
+        }
+    }
+    let mut out = vec![0.0; n * n];
+    for a in 0..n {
+        for b in 0..n {
+            let s: f64 = (0..n)
+                .map(|k| dense_l[a * n + k] * dense_l[b * n + k])
+                .sum();
+            out[perm[a] * n + perm[b]] = s;
+        }
+    }
+    out
+}
+
+/// Without dropped fill, IC(0) is the exact Cholesky factor of P A P^T, whatever the order:
+/// P^T L L^T P = A to rounding (entries O(1), n = 12: 1e-14 leaves a margin of ~20 ulps),
+/// with no shift, and the strong pairs do come first.
+#[test]
+fn ic0_reordered_factor_is_exact_without_fill() {
+    use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering};
+    let a = pairs_and_path();
+    let n = a.rows();
+    for ordering in [
+        Ic0Ordering::Natural,
+        Ic0Ordering::DEFAULT,
+        Ic0Ordering::ReverseCuthillMcKee,
+    ] {
+        let pc = Ic0::with_options(
+            &a,
+            &Ic0Options {
+                ordering,
+                shift_hint: None,
+            },
+        )
+        .unwrap();
+        assert_eq!(pc.shift(), 0.0, "{ordering:?}");
+        assert_eq!(pc.attempts(), 1, "{ordering:?}");
+        let llt = reassembled(&pc, n);
+        for i in 0..n {
+            for j in 0..n {
+                let aij = *a.get(i, j).unwrap_or(&0.0);
+                assert!(
+                    (llt[i * n + j] - aij).abs() <= 1e-14,
+                    "{ordering:?}: ({i}, {j}) {} vs {aij}",
+                    llt[i * n + j]
+                );
+            }
+        }
+        match ordering {
+            Ic0Ordering::Natural => assert!(pc.permutation().is_none()),
+            Ic0Ordering::StrongFirst { .. } => {
+                assert_eq!(&pc.permutation().unwrap()[..4], &[1, 3, 6, 9])
+            }
+            Ic0Ordering::ReverseCuthillMcKee => {
+                let mut p = pc.permutation().unwrap().to_vec();
+                p.sort_unstable();
+                assert_eq!(p, (0..n).collect::<Vec<_>>());
+            }
+        }
+    }
+}
+
+/// A reordered IC(0) is the natural-order IC(0) of the permuted matrix P A P^T: the same
+/// factor and, applied to r, the same z up to the permutation, bit for bit (the same
+/// operations in the same order). On the sheared lattice (N = 900), so that dropped fill and
+/// the shift are exercised.
+#[test]
+fn ic0_permuted_application_equals_the_permuted_matrix_bit_for_bit() {
+    use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, Preconditioner};
+    let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
+    let a = c.assemble_sparse(Form::Symmetric);
+    let n = a.rows();
+    for ordering in [Ic0Ordering::DEFAULT, Ic0Ordering::ReverseCuthillMcKee] {
+        let pc = Ic0::with_options(
+            &a,
+            &Ic0Options {
+                ordering,
+                shift_hint: None,
+            },
+        )
+        .unwrap();
+        let perm = pc.permutation().unwrap().to_vec();
+        assert!(
+            perm.iter().enumerate().any(|(i, &p)| i != p),
+            "{ordering:?}"
+        );
+        let mut inv = vec![0; n];
+        for (new, &old) in perm.iter().enumerate() {
+            inv[old] = new;
+        }
+        let mut t = sprs::TriMat::new((n, n));
+        for (i, row) in a.outer_iterator().enumerate() {
+            for (j, &v) in row.iter() {
+                t.add_triplet(inv[i], inv[j], v);
+            }
+        }
+        let b: sprs::CsMat<f64> = t.to_csr();
+        let natural = Ic0::with_shift(&b, Ic0Ordering::Natural, pc.shift()).unwrap();
+        let (l1, l2) = (pc.factor(), natural.factor());
+        assert_eq!(l1.indptr().raw_storage(), l2.indptr().raw_storage());
+        assert_eq!(l1.indices(), l2.indices());
+        assert!(l1
+            .data()
+            .iter()
+            .zip(l2.data())
+            .all(|(x, y)| x.to_bits() == y.to_bits()));
+        let k = 2;
+        let r = random_field(n, k, 5);
+        let mut z = vec![0.0; n * k];
+        pc.apply(&r, &mut z, k);
+        let rp: Vec<f64> = (0..n * k).map(|q| r[perm[q / k] * k + q % k]).collect();
+        let mut zp = vec![0.0; n * k];
+        natural.apply(&rp, &mut zp, k);
+        for q in 0..n * k {
+            assert_eq!(
+                z[perm[q / k] * k + q % k].to_bits(),
+                zp[q].to_bits(),
+                "{ordering:?} entry {q}"
+            );
+        }
+    }
+}
+
+/// The shift search finds the smallest grid shift that works (the grid point below it
+/// fails), whatever the hint, with the same factor bit for bit; a hint at the answer costs
+/// two factorisations. The natural order on the sheared lattice needs a shift.
+#[test]
+fn ic0_shift_search_is_independent_of_the_hint() {
+    use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering};
+    let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
+    let a = c.assemble_sparse(Form::Symmetric);
+    let build = |hint| {
+        Ic0::with_options(
+            &a,
+            &Ic0Options {
+                ordering: Ic0Ordering::Natural,
+                shift_hint: hint,
+            },
+        )
+        .unwrap()
+    };
+    let reference = build(None);
+    let shift = reference.shift();
+    assert!(shift > 0.0, "the natural order should need a shift here");
+    // The grid has 8 points a decade: the one below must fail.
+    let below = shift / 10f64.powf(1.0 / 8.0);
+    assert!(Ic0::with_shift(&a, Ic0Ordering::Natural, below * (1.0 + 1e-9)).is_err());
+    for hint in [1e-6, 1e-4, shift, 0.1, 1.0] {
+        let pc = build(Some(hint));
+        assert_eq!(pc.shift(), shift, "hint {hint}");
+        assert_eq!(pc.factor().data(), reference.factor().data(), "hint {hint}");
+        if hint == shift {
+            assert_eq!(pc.attempts(), 2);
+        }
+    }
+}

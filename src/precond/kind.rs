@@ -4,8 +4,8 @@ use std::str::FromStr;
 use sprs::CsMat;
 
 use super::{
-    diagonal, BlockJacobi, Chebyshev, Exact, Ic0, Identity, Ilu0, Jacobi, Overlap, Preconditioner,
-    Ssor,
+    diagonal, BlockJacobi, Chebyshev, Exact, Ic0, Ic0Options, Ic0Ordering, Identity, Ilu0, Jacobi,
+    Overlap, Preconditioner, Ssor,
 };
 use crate::error::{Error, Result};
 use crate::operator::SparseOperator;
@@ -103,6 +103,12 @@ pub struct PrecondSettings {
     /// Default 0.2 (for the Gaussian with constant h: neighbours within 1.27 h); 0 takes
     /// every neighbour (fewer iterations, 19 at both N, but blocks about twice as large).
     pub block_overlap_coupling: f64,
+    /// Elimination order of IC(0) (default [`Ic0Ordering::DEFAULT`]: strongly coupled rows
+    /// first).
+    pub ic0_ordering: Ic0Ordering,
+    /// Where IC(0)'s shift search starts, e.g. the [`Ic0::shift`] of the previous step's
+    /// preconditioner (`None`: no shift first). Saves factorisations, same result.
+    pub ic0_shift_hint: Option<f64>,
 }
 
 impl PrecondSettings {
@@ -123,6 +129,8 @@ impl Default for PrecondSettings {
             block_size: 64,
             block_overlap: 1,
             block_overlap_coupling: 0.2,
+            ic0_ordering: Ic0Ordering::DEFAULT,
+            ic0_shift_hint: None,
         }
     }
 }
@@ -142,7 +150,13 @@ pub fn build(
         PrecondKind::None => Box::new(Identity),
         PrecondKind::Jacobi => Box::new(Jacobi::new(pmat)?),
         PrecondKind::Ssor => Box::new(Ssor::new(pmat, settings.ssor_omega)?),
-        PrecondKind::Ic0 => Box::new(Ic0::new(pmat)?),
+        PrecondKind::Ic0 => Box::new(Ic0::with_options(
+            pmat,
+            &Ic0Options {
+                ordering: settings.ic0_ordering,
+                shift_hint: settings.ic0_shift_hint,
+            },
+        )?),
         PrecondKind::Ilu0 => Box::new(Ilu0::new(pmat)?),
         PrecondKind::Chebyshev => {
             let op = SparseOperator::new(pmat.to_csr(), par)
