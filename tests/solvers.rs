@@ -675,11 +675,19 @@ fn ic0_permuted_application_equals_the_permuted_matrix_bit_for_bit() {
 
 /// The shift search finds the smallest grid shift that works (the grid point below it
 /// fails), whatever the hint, with the same factor bit for bit; a hint at the answer costs
-/// two factorisations. The natural order on the sheared lattice needs a shift.
+/// two factorisations. The natural order on the sheared lattice (N = 10^4, seed 1) needs a
+/// shift.
 #[test]
 fn ic0_shift_search_is_independent_of_the_hint() {
     use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering};
-    let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
+    // The problem (seed 1; config2 uses seed 11, on which no shift is needed).
+    let mut pos = lmc_sph::problems::arrange::<2>(Arrangement::Perturbed, 10000, 1).unwrap();
+    lmc_sph::problems::shear_map(&mut pos, 1.0).unwrap();
+    let domain = Domain::periodic_unit();
+    domain.wrap_all(&mut pos).unwrap();
+    let p = lmc_sph::problems::unit_box_particles(pos, 1.0).unwrap();
+    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+    let c = Configuration::new(p, domain, kernel, Par::Rayon).unwrap();
     let a = c.assemble_sparse(Form::Symmetric);
     let build = |hint| {
         Ic0::with_options(
