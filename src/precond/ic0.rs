@@ -60,17 +60,19 @@ impl Default for Ic0Options {
 }
 
 /// Incomplete Cholesky with zero fill, L L^T ~ P A P^T on the pattern of the (permuted)
-/// lower triangle of A, for an [`Ic0Ordering`] P.
+/// lower triangle of A, for an [`Ic0Ordering`] P; by default ([`Ic0::new`],
+/// [`Ic0Ordering::DEFAULT`]) the strongly coupled rows first, which on sheared particle
+/// distributions needs no shift and halves CG's iterations (docs/solvers.md §5).
 ///
 /// When a pivot fails (non-positive), the factorisation is retried on A + alpha diag(A)
 /// (Manteuffel's shift). The smallest shift that works gives the best preconditioner (on the
-/// sheared N = 10^4 lattice of docs/solvers.md §5, 3e-3 instead of 1e-2 cuts CG's iterations
-/// from 32 to 23), so the shift is searched for on a fine geometric grid, 8 points a decade
-/// from 1e-6 to 1 (below 1e-6: no shift at all), by bisection on the grid index, assuming that a shift that works makes
-/// every larger one work. The search gallops from a hint ([`Ic0Options::shift_hint`]) to a
-/// bracketing pair of grid points, so a good hint costs two factorisations; without one it
-/// tries no shift first, then the grid from 1e-3. A failing attempt stops at its first bad
-/// pivot. The result does not depend on the hint as long as the assumption holds.
+/// sheared N = 10^4 lattice, natural order: 3e-3 → 23 iterations, 1e-2 → 32), so the shift
+/// is searched for on a geometric grid of 8 points a decade from 1e-6 to 1 (and no shift),
+/// by bisection on the grid index, assuming that a shift that works makes every larger one
+/// work. The search gallops from a hint ([`Ic0Options::shift_hint`]) to a bracketing pair of
+/// grid points, so a good hint costs two factorisations; without one it tries no shift
+/// first, then gallops from 1e-3. A failing attempt stops at its first bad pivot. The result
+/// does not depend on the hint as long as the assumption holds.
 ///
 /// The lower-triangle pattern is built once (with the permutation applied), and every
 /// attempt re-copies only the values. An application permutes into a scratch buffer held
