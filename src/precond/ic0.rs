@@ -568,6 +568,54 @@ fn strong_first(n: usize, ip: &[usize], ind: &[usize], val: &[f64], threshold: f
 
 /// Forward and backward substitution in place on the row-major block `z` of `k` columns.
 fn solve_in_place(offsets: &[usize], cols: &[usize], vals: &[f64], z: &mut [f64], k: usize) {
+    match k {
+        1 => solve_columns::<1>(offsets, cols, vals, z),
+        2 => solve_columns::<2>(offsets, cols, vals, z),
+        3 => solve_columns::<3>(offsets, cols, vals, z),
+        _ => solve_any(offsets, cols, vals, z, k),
+    }
+}
+
+/// [`solve_any`] with the column count fixed at compile time: one pass over each row of L
+/// serves all `K` columns (register accumulators, one contiguous load per entry). Each column
+/// sees the same operations in the same order, so the bits are those of `solve_any`.
+fn solve_columns<const K: usize>(offsets: &[usize], cols: &[usize], vals: &[f64], z: &mut [f64]) {
+    let n = offsets.len() - 1;
+    for i in 0..n {
+        let (lo, hi) = (offsets[i], offsets[i + 1]);
+        let mut s: [f64; K] = z[i * K..][..K].try_into().expect("K entries");
+        for p in lo..hi - 1 {
+            let v = vals[p];
+            let zj: &[f64; K] = z[cols[p] * K..][..K].try_into().expect("K entries");
+            for c in 0..K {
+                s[c] -= v * zj[c];
+            }
+        }
+        let d = vals[hi - 1];
+        for c in 0..K {
+            z[i * K + c] = s[c] / d;
+        }
+    }
+    for i in (0..n).rev() {
+        let (lo, hi) = (offsets[i], offsets[i + 1]);
+        let d = vals[hi - 1];
+        let mut zi = [0.0; K];
+        for c in 0..K {
+            zi[c] = z[i * K + c] / d;
+            z[i * K + c] = zi[c];
+        }
+        for p in lo..hi - 1 {
+            let v = vals[p];
+            let zj = &mut z[cols[p] * K..][..K];
+            for c in 0..K {
+                zj[c] -= v * zi[c];
+            }
+        }
+    }
+}
+
+/// L L^T z = z in place for any column count.
+fn solve_any(offsets: &[usize], cols: &[usize], vals: &[f64], z: &mut [f64], k: usize) {
     let n = offsets.len() - 1;
     for i in 0..n {
         let (lo, hi) = (offsets[i], offsets[i + 1]);
@@ -613,5 +661,44 @@ impl Preconditioner for Ic0 {
     }
     fn name(&self) -> &str {
         "ic0"
+    }
+}
+
+#[cfg(test)]
+mod column_tests {
+    use super::{solve_any, solve_columns};
+
+    /// The fixed-width triangular solves give the bits of the general one for 1, 2 and 3
+    /// columns (a lower-triangular factor with a few entries per row, values of both signs).
+    #[test]
+    fn fixed_width_solves_equal_the_general_one_bit_for_bit() {
+        let n: usize = 50;
+        let (mut offsets, mut cols, mut vals) = (vec![0], Vec::new(), Vec::new());
+        for i in 0..n {
+            for j in [i.wrapping_sub(7), i.wrapping_sub(3), i.wrapping_sub(1)] {
+                if j < i {
+                    cols.push(j);
+                    vals.push(0.1 + ((i * 31 + j * 17) % 13) as f64 / 20.0 - 0.3);
+                }
+            }
+            cols.push(i);
+            vals.push(1.5 + (i % 5) as f64 * 0.1);
+            offsets.push(cols.len());
+        }
+        for k in 1..=3 {
+            let z0: Vec<f64> = (0..n * k).map(|q| ((q * 37) % 29) as f64 - 14.0).collect();
+            let (mut a, mut b) = (z0.clone(), z0);
+            solve_any(&offsets, &cols, &vals, &mut a, k);
+            match k {
+                1 => solve_columns::<1>(&offsets, &cols, &vals, &mut b),
+                2 => solve_columns::<2>(&offsets, &cols, &vals, &mut b),
+                _ => solve_columns::<3>(&offsets, &cols, &vals, &mut b),
+            }
+            assert!(
+                a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "k = {k}"
+            );
+            assert!(a.iter().all(|x| x.is_finite()));
+        }
     }
 }
