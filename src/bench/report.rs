@@ -340,9 +340,12 @@ impl Report {
         let _ = writeln!(
             s,
             "`tree`, `lists`, `density`: the configuration's stages timed on their own (best of \
-             a few); `std step`: `Configuration::new` (tree + lists + density) as a whole; \
+             a few; `lists` = cell grid + rows, as the configuration builds them; the kd-tree \
+             serves on-the-fly queries); `std step`: `Configuration::new` (tree + lists + \
+             density) as a whole; \
              `weights`: S stored as CSR; `pc setup`: sprs matrix from the weights + \
-             factorisation; `solve`: warm-started CG (right-hand side included); `MC step`: the \
+             factorisation (IC(0)'s shift search from the previous step's shift, as in a \
+             time loop); `solve`: warm-started CG (right-hand side included); `MC step`: the \
              whole mass-conserving step timed as one sequence (configuration, weights, \
              preconditioner, solve); `cold`: iterations of the previous step's solve from \
              xdot = v; `res`: ||v − A xdot||/||v|| by a fresh application.\n"

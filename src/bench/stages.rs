@@ -16,7 +16,7 @@ use crate::configuration::Configuration;
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, KernelKind};
-use crate::neighbours::{KdTreeSearch, NeighbourList};
+use crate::neighbours::{CellList, KdTreeSearch, NeighbourList};
 use crate::operator::{CachedWeights, Form, LinearOperator, Strategy};
 use crate::par::Par;
 use crate::particles::Particles;
@@ -89,6 +89,8 @@ pub struct Prepared<const D: usize> {
     pub cold_iterations: usize,
     /// Seconds of that solve (preconditioner setup excluded).
     pub cold_seconds: f64,
+    /// The diagonal shift of that step's IC(0): where the measured step's search starts.
+    pub ic0_shift: Option<f64>,
 }
 
 /// Builds the sheared configuration, solves the previous step and moves the particles.
@@ -113,7 +115,8 @@ pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepare
     )?;
     let v0 = velocity(config.particles().positions());
     let weights = CachedWeights::new(&config, Form::Symmetric);
-    let pc = build_pc(&config, &weights, PrecondKind::Ic0)?;
+    let pc = build_pc(&config, &weights, PrecondKind::Ic0, None)?;
+    let ic0_shift = pc.diagonal_shift();
     let mut x = v0.clone();
     let (stats, _) = solve(&config, &weights, &*pc, &v0, &mut x, ws)?;
     let mut moved: Vec<[f64; D]> = config
@@ -132,6 +135,7 @@ pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepare
         xdot_prev: x,
         cold_iterations: stats.iterations,
         cold_seconds: stats.solve_seconds,
+        ic0_shift,
     })
 }
 
@@ -151,13 +155,19 @@ pub fn sparse_from_weights(w: &CachedWeights) -> CsMat<f64> {
     )
 }
 
+/// The preconditioner of a step; IC(0)'s shift search starts from `shift_hint` (the previous
+/// step's shift, as a time loop would pass it).
 fn build_pc<const D: usize>(
     config: &Configuration<D>,
     weights: &CachedWeights,
     kind: PrecondKind,
+    shift_hint: Option<f64>,
 ) -> Result<Box<dyn Preconditioner + Send>> {
     let pmat = sparse_from_weights(weights);
-    let settings = PrecondSettings::default();
+    let settings = PrecondSettings {
+        ic0_shift_hint: shift_hint,
+        ..Default::default()
+    };
     let blocks =
         (kind == PrecondKind::BlockJacobi).then(|| config.spatial_blocks(settings.block_size));
     precond::build(kind, &pmat, true, blocks, &settings, Par::Rayon)
@@ -309,11 +319,15 @@ pub fn measure_step<const D: usize>(
     let particles: Particles<D> = unit_box_particles(prep.positions.clone(), case.h_factor)?;
 
     let (tree_seconds, tree) = best_of(reps, || KdTreeSearch::new(&prep.positions, &domain));
-    let tree = tree?;
-    let (lists_seconds, _) = best_of(reps, || {
-        NeighbourList::build(&tree, &particles, &domain, &kernel, Par::Rayon)
+    drop(tree?);
+    // The lists as the configuration builds them: cell grid, then the rows.
+    let radius = kernel.support_over_h() * particles.h_max();
+    let (lists_seconds, cells) = best_of(reps, || {
+        let cells = CellList::new(&prep.positions, &domain, radius)?;
+        let list = NeighbourList::build(&cells, &particles, &domain, &kernel, Par::Rayon);
+        Ok::<_, Error>(list)
     });
-    drop(tree);
+    drop(cells?);
     let (standard_step_seconds, _) = best_of(reps, || {
         Configuration::new(particles.clone(), domain, kernel, Par::Rayon)
     });
@@ -327,7 +341,7 @@ pub fn measure_step<const D: usize>(
     let s = CachedWeights::new(&config, Form::Symmetric);
     let weights_seconds = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let pc = build_pc(&config, &s, kind)?;
+    let pc = build_pc(&config, &s, kind, prep.ic0_shift)?;
     let precond_seconds = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let (stats, true_residual) = solve(&config, &s, &*pc, &prep.v, &mut x, ws)?;

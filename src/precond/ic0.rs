@@ -662,6 +662,9 @@ impl Preconditioner for Ic0 {
     fn name(&self) -> &str {
         "ic0"
     }
+    fn diagonal_shift(&self) -> Option<f64> {
+        Some(self.shift)
+    }
 }
 
 #[cfg(test)]

@@ -31,6 +31,13 @@ pub trait Preconditioner: Sync {
 
     /// A short name for tables.
     fn name(&self) -> &str;
+
+    /// The diagonal shift the factorisation needed, for a preconditioner that searches for
+    /// one (IC(0)); a caller rebuilding it for the next time step passes it back as the
+    /// search's starting point ([`PrecondSettings::ic0_shift_hint`]). `None` by default.
+    fn diagonal_shift(&self) -> Option<f64> {
+        None
+    }
 }
 
 impl<T: Preconditioner + ?Sized> Preconditioner for Box<T> {
@@ -40,11 +47,17 @@ impl<T: Preconditioner + ?Sized> Preconditioner for Box<T> {
     fn name(&self) -> &str {
         (**self).name()
     }
+    fn diagonal_shift(&self) -> Option<f64> {
+        (**self).diagonal_shift()
+    }
 }
 
 impl<T: Preconditioner + ?Sized> Preconditioner for &T {
     fn apply(&self, r: &[f64], z: &mut [f64], ncols: usize) {
         (**self).apply(r, z, ncols)
+    }
+    fn diagonal_shift(&self) -> Option<f64> {
+        (**self).diagonal_shift()
     }
     fn name(&self) -> &str {
         (**self).name()

@@ -75,6 +75,9 @@ pub struct VelocitySolver {
     solves_since_build: usize,
     first_iters: usize,
     last_iters: usize,
+    /// The diagonal shift of the last preconditioner built (IC(0)): where the next build's
+    /// search starts. The shift found does not depend on it, so results do not either.
+    last_shift: Option<f64>,
     par: Par,
 }
 
@@ -107,6 +110,7 @@ impl VelocitySolver {
             solves_since_build: 0,
             first_iters: 0,
             last_iters: 0,
+            last_shift: None,
             par,
         })
     }
@@ -196,7 +200,9 @@ impl VelocitySolver {
                 .as_ref()
                 .filter(|_| needs_pmat)
                 .map(CachedWeights::to_csr);
-            self.pc = Some(self.build_preconditioner(config, form, pmat)?);
+            let pc = self.build_preconditioner(config, form, pmat)?;
+            self.last_shift = pc.diagonal_shift();
+            self.pc = Some(pc);
             self.built_for = n;
             self.solves_since_build = 0;
             setup = setup_start.elapsed().as_secs_f64();
@@ -282,12 +288,16 @@ impl VelocitySolver {
         let pmat = pmat.unwrap_or_else(|| config.assemble_sparse(form));
         let blocks = (self.cfg.precond == PrecondKind::BlockJacobi)
             .then(|| config.spatial_blocks(self.cfg.settings.block_size));
+        let settings = PrecondSettings {
+            ic0_shift_hint: self.cfg.settings.ic0_shift_hint.or(self.last_shift),
+            ..self.cfg.settings
+        };
         precond::build(
             self.cfg.precond,
             &pmat,
             form == Form::Symmetric,
             blocks,
-            &self.cfg.settings,
+            &settings,
             self.par,
         )
     }
