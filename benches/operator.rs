@@ -1,5 +1,6 @@
-//! Cost of the Eq. (1) operator: kd-tree build, neighbour-list build, one application of each
-//! evaluation strategy, and the raw sprs SpMV on the assembled A for comparison.
+//! Cost of the Eq. (1) operator: kd-tree and cell-grid builds, neighbour-list builds through
+//! each, one application of each evaluation strategy, and the raw sprs SpMV on the assembled A
+//! for comparison.
 //!
 //! 2D perturbed lattice in the periodic unit box, N = 1e4 and 1e5 (and 1e6 with
 //! `LMC_BENCH_LARGE=1`), Gaussian h = Delta and Wendland C2 h = 1.3 Delta. Every strategy is
@@ -16,7 +17,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use lmc_sph::neighbours::{KdTreeSearch, NeighbourList};
+use lmc_sph::neighbours::{CellList, KdTreeSearch, NeighbourList};
 use lmc_sph::operator::SparseOperator;
 use lmc_sph::prelude::*;
 use lmc_sph::problems::{arrange, unit_box_particles, Arrangement};
@@ -46,9 +47,18 @@ fn operator(c: &mut Criterion) {
                 b.iter(|| KdTreeSearch::new(black_box(particles.positions()), &domain).unwrap())
             });
             let tree = KdTreeSearch::new(particles.positions(), &domain).unwrap();
+            let radius = kernel.support_over_h() * particles.h_max();
+            g.bench_function("cell-grid-build", |b| {
+                b.iter(|| CellList::new(black_box(particles.positions()), &domain, radius).unwrap())
+            });
+            let cells = CellList::new(particles.positions(), &domain, radius).unwrap();
             for par in [Par::Seq, Par::Rayon] {
+                // Through the tree, and through the cell grid (what `Configuration` uses).
                 g.bench_function(format!("neighbour-list/{par:?}"), |b| {
                     b.iter(|| NeighbourList::build(&tree, &particles, &domain, &kernel, par))
+                });
+                g.bench_function(format!("neighbour-list-cells/{par:?}"), |b| {
+                    b.iter(|| NeighbourList::build(&cells, &particles, &domain, &kernel, par))
                 });
             }
 
