@@ -48,21 +48,9 @@ pub(crate) fn for_each_row<F>(par: Par, out: &mut [f64], width: usize, f: F)
 where
     F: Fn(usize, &mut [f64]) + Sync + Send,
 {
-    if width == 0 {
-        return;
-    }
-    match par {
-        Par::Seq => out
-            .chunks_mut(width)
-            .enumerate()
-            .for_each(|(i, row)| f(i, row)),
-        Par::Rayon => out
-            .par_chunks_mut(width * ROW_CHUNK)
-            .enumerate()
-            .for_each(|(c, block)| {
-                for (k, row) in block.chunks_mut(width).enumerate() {
-                    f(c * ROW_CHUNK + k, row)
-                }
-            }),
-    }
+    for_each_block(par, out, width, |first, block| {
+        for (k, row) in block.chunks_mut(width).enumerate() {
+            f(first + k, row)
+        }
+    });
 }

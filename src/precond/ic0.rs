@@ -237,51 +237,32 @@ impl Factoriser {
         let mut cols = Vec::with_capacity(lower);
         let mut base = Vec::with_capacity(lower);
         offsets.push(0);
-        match &perm {
-            None => {
-                for i in 0..n {
-                    let (lo, hi) = (ip[i] - ip[0], ip[i + 1] - ip[0]);
-                    let mut d = 0.0;
-                    let start = cols.len();
-                    for q in lo..hi {
-                        let j = ind[q];
-                        if j < i {
-                            cols.push(j);
-                            base.push(val[q]);
-                        } else if j == i {
-                            d = val[q];
-                        }
-                    }
-                    sort_segment(&mut cols[start..], &mut base[start..]);
-                    cols.push(i);
-                    base.push(d);
-                    offsets.push(cols.len());
+        // Row i of the factor is row perm[i] of A, its columns renumbered by the inverse.
+        let inv = perm.as_ref().map(|p| {
+            let mut inv = vec![0usize; n];
+            for (new, &old) in p.iter().enumerate() {
+                inv[old] = new;
+            }
+            inv
+        });
+        for i in 0..n {
+            let old = perm.as_ref().map_or(i, |p| p[i]);
+            let (lo, hi) = (ip[old] - ip[0], ip[old + 1] - ip[0]);
+            let mut d = 0.0;
+            let start = cols.len();
+            for q in lo..hi {
+                let j = inv.as_ref().map_or(ind[q], |v| v[ind[q]]);
+                if j < i {
+                    cols.push(j);
+                    base.push(val[q]);
+                } else if j == i {
+                    d = val[q];
                 }
             }
-            Some(p) => {
-                let mut inv = vec![0usize; n];
-                for (new, &old) in p.iter().enumerate() {
-                    inv[old] = new;
-                }
-                for (i, &old) in p.iter().enumerate() {
-                    let (lo, hi) = (ip[old] - ip[0], ip[old + 1] - ip[0]);
-                    let mut d = 0.0;
-                    let start = cols.len();
-                    for q in lo..hi {
-                        let j = inv[ind[q]];
-                        if j < i {
-                            cols.push(j);
-                            base.push(val[q]);
-                        } else if j == i {
-                            d = val[q];
-                        }
-                    }
-                    sort_segment(&mut cols[start..], &mut base[start..]);
-                    cols.push(i);
-                    base.push(d);
-                    offsets.push(cols.len());
-                }
-            }
+            sort_segment(&mut cols[start..], &mut base[start..]);
+            cols.push(i);
+            base.push(d);
+            offsets.push(cols.len());
         }
         let len = cols.len();
         Ok(Factoriser {
