@@ -64,15 +64,18 @@ impl Default for Ic0Options {
 /// [`Ic0Ordering::DEFAULT`]) the strongly coupled rows first, which on sheared particle
 /// distributions needs no shift and halves CG's iterations (docs/solvers.md §5).
 ///
-/// When a pivot fails (non-positive), the factorisation is retried on A + alpha diag(A)
-/// (Manteuffel's shift). The smallest shift that works gives the best preconditioner (on the
-/// sheared N = 10^4 lattice, natural order: 3e-3 → 23 iterations, 1e-2 → 32), so the shift
-/// is searched for on a geometric grid of 8 points a decade from 1e-6 to 1 (and no shift),
-/// by bisection on the grid index, assuming that a shift that works makes every larger one
-/// work. The search gallops from a hint ([`Ic0Options::shift_hint`]) to a bracketing pair of
-/// grid points, so a good hint costs two factorisations; without one it tries no shift
-/// first, then gallops from 1e-3. A failing attempt stops at its first bad pivot. The result
-/// does not depend on the hint as long as the assumption holds.
+/// When a pivot fails (non-positive or not finite), the factorisation is retried on
+/// A + alpha diag(A) (Manteuffel's shift). Too large a shift spoils the preconditioner, but
+/// the smallest one that works is not the best either, and each attempt is a whole
+/// factorisation (the failing pivot is often near the end): on the moved 2D N = 10^6 lattice
+/// of docs/benchmarks.md, 1.3e-5 (the smallest) gives 19 iterations, 3e-5 17, 1e-4 18, 3e-4
+/// 22 and 1e-3 31. So the shift is the smallest of the decade grid 0, 1e-6, 1e-5, ..., 1
+/// that works, assuming that a shift that works makes every larger one work. The search
+/// gallops from a hint ([`Ic0Options::shift_hint`], say the previous step's shift) to a
+/// failing and a working neighbour on the grid, so a good hint costs two factorisations;
+/// without one (or with a zero hint) it tries no shift first, then gallops from 1e-4. A
+/// failing attempt stops at its first bad pivot. The result does not depend on the hint as
+/// long as the assumption holds.
 ///
 /// The lower-triangle pattern is built once (with the permutation applied), and every
 /// attempt re-copies only the values. An application permutes into a scratch buffer held
@@ -103,14 +106,15 @@ impl Clone for Ic0 {
     }
 }
 
-/// Points of the shift grid per decade.
-const SHIFTS_PER_DECADE: usize = 8;
+/// Points of the shift grid per decade (one: within a decade above the smallest working
+/// shift the iterations barely change, and a finer grid costs factorisations).
+const SHIFTS_PER_DECADE: usize = 1;
 /// The smallest non-zero shift tried.
 const MIN_SHIFT: f64 = 1e-6;
 /// Grid points: index 0 is no shift, index m >= 1 is MIN_SHIFT * 10^((m-1)/per_decade).
 const GRID: usize = 6 * SHIFTS_PER_DECADE + 2;
-/// Where the search starts without a hint (after trying no shift): 1e-3.
-const START: usize = 3 * SHIFTS_PER_DECADE + 1;
+/// Where the search starts without a hint (after trying no shift): 1e-4.
+const START: usize = 2 * SHIFTS_PER_DECADE + 1;
 
 fn grid_shift(m: usize) -> f64 {
     if m == 0 {
