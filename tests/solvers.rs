@@ -702,8 +702,12 @@ fn ic0_shift_search_is_independent_of_the_hint() {
     let reference = build(None);
     let shift = reference.shift();
     assert!(shift > 0.0, "the natural order should need a shift here");
-    // The grid has one point a decade: the one below must fail.
-    let below = shift / 10.0;
+    // The grid point below must fail: one a decade up to 1e-4, eight a decade above.
+    let below = if shift > 1e-4 {
+        shift / 10f64.powf(1.0 / 8.0)
+    } else {
+        shift / 10.0
+    };
     assert!(Ic0::with_shift(&a, Ic0Ordering::Natural, below * (1.0 + 1e-9)).is_err());
     for hint in [1e-6, 1e-4, shift, 0.1, 1.0] {
         let pc = build(Some(hint));

@@ -69,12 +69,15 @@ impl Default for Ic0Options {
 /// the smallest one that works is not the best either, and each attempt is a whole
 /// factorisation (the failing pivot is often near the end): on the moved 2D N = 10^6 lattice
 /// of docs/benchmarks.md, 1.3e-5 (the smallest) gives 19 iterations, 3e-5 17, 1e-4 18, 3e-4
-/// 22 and 1e-3 31. So the shift is the smallest of the decade grid 0, 1e-6, 1e-5, ..., 1
-/// that works, assuming that a shift that works makes every larger one work. The search
-/// gallops from a hint ([`Ic0Options::shift_hint`], say the previous step's shift) to a
-/// failing and a working neighbour on the grid, so a good hint costs two factorisations;
-/// without one (or with a zero hint) it tries no shift first, then gallops from 1e-4. A
-/// failing attempt stops at its first bad pivot. The result does not depend on the hint as
+/// 22 and 1e-3 31, while on sheared lattices that need a larger shift the iterations grow
+/// fast with it (N = 4e4, 160 x 256: 1e-2 → 136). So the shift is the smallest that works
+/// on a grid that is coarse where that does not matter and fine where it does: 0, 1e-6,
+/// 1e-5, 1e-4, then 8 points a decade up to 1, assuming that a shift that works makes every
+/// larger one work. The search gallops from a hint ([`Ic0Options::shift_hint`], say the
+/// previous step's shift) to a failing and a working point and bisects between them, so a
+/// good hint costs two factorisations; without one (or with a zero hint) it tries no shift
+/// first, then gallops from 1e-4. A failing attempt stops at its first bad pivot. The
+/// result does not depend on the hint as
 /// long as the assumption holds.
 ///
 /// The lower-triangle pattern is built once (with the permutation applied), and every
@@ -106,31 +109,35 @@ impl Clone for Ic0 {
     }
 }
 
-/// Points of the shift grid per decade (one: within a decade above the smallest working
-/// shift the iterations barely change, and a finer grid costs factorisations).
-const SHIFTS_PER_DECADE: usize = 1;
-/// The smallest non-zero shift tried.
+/// The shift grid: no shift, one point a decade from 1e-6 to 1e-4 (below the smallest
+/// eigenvalues of the normalised S, where the shift hardly changes the iterations), then
+/// `FINE_PER_DECADE` points a decade up to 1 (where it does).
 const MIN_SHIFT: f64 = 1e-6;
-/// Grid points: index 0 is no shift, index m >= 1 is MIN_SHIFT * 10^((m-1)/per_decade).
-const GRID: usize = 6 * SHIFTS_PER_DECADE + 2;
+/// Grid index of 1e-4, where the fine part starts.
+const FINE_START: usize = 3;
+/// Points a decade above 1e-4.
+const FINE_PER_DECADE: usize = 8;
+/// Grid points: 0, 1e-6, 1e-5, 1e-4, ..., 1.
+const GRID: usize = FINE_START + 4 * FINE_PER_DECADE + 1;
 /// Where the search starts without a hint (after trying no shift): 1e-4.
-const START: usize = 2 * SHIFTS_PER_DECADE + 1;
+const START: usize = FINE_START;
 
 fn grid_shift(m: usize) -> f64 {
-    if m == 0 {
-        0.0
-    } else {
-        MIN_SHIFT * 10f64.powf((m - 1) as f64 / SHIFTS_PER_DECADE as f64)
+    match m {
+        0 => 0.0,
+        m if m <= FINE_START => MIN_SHIFT * 10f64.powi(m as i32 - 1),
+        m => 1e-4 * 10f64.powf((m - FINE_START) as f64 / FINE_PER_DECADE as f64),
     }
 }
 
 /// The grid index of the smallest grid shift >= `alpha` (up to rounding).
 fn grid_index(alpha: f64) -> usize {
-    if !(alpha >= MIN_SHIFT) {
-        return if alpha > 0.0 { 1 } else { 0 };
+    if !(alpha > 0.0) {
+        return 0;
     }
-    let m = ((alpha / MIN_SHIFT).log10() * SHIFTS_PER_DECADE as f64 - 1e-9).ceil() as usize + 1;
-    m.min(GRID - 1)
+    (1..GRID)
+        .find(|&m| grid_shift(m) >= alpha * (1.0 - 1e-9))
+        .unwrap_or(GRID - 1)
 }
 
 impl Ic0 {
