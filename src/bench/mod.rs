@@ -5,7 +5,9 @@
 //! 1. a STREAM-style triad ([`triad::triad`]): the machine's GB/s;
 //! 2. one mass-conserving step and one standard step per [`Case`], stage by stage
 //!    ([`stages::measure_step`]);
-//! 3. one operator application per evaluation strategy ([`stages::measure_applications`]);
+//! 3. one operator application per evaluation strategy ([`stages::measure_applications`]),
+//!    and, for 2D N >= 1e5 at the most threads, cached weights and cached neighbours on the
+//!    particles shuffled and then Morton-sorted ([`stages::measure_order`]);
 //! 4. all of it at every thread count asked for (a rayon pool per count);
 //! 5. the memory each strategy holds ([`stages::memory_rows`]).
 //!
@@ -313,6 +315,11 @@ fn run_case<const D: usize>(
                     a.case = case;
                     a
                 }));
+                if D == 2 && case.n >= 100_000 && *t == max_threads {
+                    progress(&format!("{}: particle order, {t} thread(s)", case.label()));
+                    let rows = p.install(|| stages::measure_order(case, &config, *t, app_reps))?;
+                    report.apps.extend(rows);
+                }
                 kept = Some((config, s));
             }
             report.steps.push(step);

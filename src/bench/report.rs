@@ -396,7 +396,11 @@ impl Report {
              read once); `% triad` against the triad at the same thread count; `× cw`: time over \
              cached weights with the same columns and threads. The three strategies apply S to \
              the D velocity columns at once (what the solver does); cached weights and sprs are \
-             also shown on one column (`mul_acc_mat_vec_csr` is sequential).\n"
+             also shown on one column (`mul_acc_mat_vec_csr` is sequential). Rows `…, shuffled`: \
+             the same particles in a seeded random order (as a file, or many steps of mixing, \
+             would leave them), the configuration rebuilt; `…, shuffled + Morton`: those \
+             renumbered along a Morton curve (`neighbours::morton_order`); their `× cw` is \
+             against cached weights in the lattice order.\n"
         );
         let _ = writeln!(
             s,

@@ -415,7 +415,8 @@ pub fn app_bytes(strategy: &str, n: usize, nnz: usize, dim: usize, ncols: usize)
     let vectors = 2 * 8 * ncols * n;
     let offsets = 8 * (n + 1);
     let per_particle = n * (8 * dim + 24);
-    match strategy {
+    // "cached-weights, shuffled" and the like: the strategy before the comma.
+    match strategy.split(',').next().unwrap_or(strategy) {
         "cached-weights" => 12 * nnz + offsets + vectors,
         "sprs-spmv" => 16 * nnz + offsets + vectors,
         "cached-neighbours" => 4 * nnz + offsets + per_particle + vectors,
@@ -481,6 +482,55 @@ pub fn measure_applications<const D: usize>(
     });
     push("sprs-spmv", 1, t);
     out
+}
+
+/// The particle-order experiment on `config` (run on the current pool): its particles
+/// shuffled (a seeded random permutation, as a file or many steps of mixing would leave
+/// them), then the shuffled ones renumbered along a Morton curve
+/// ([`crate::neighbours::morton_order`]); one application (best of `reps`) of cached weights
+/// and cached neighbours on the D columns of each, labelled `STRATEGY, shuffled` and
+/// `STRATEGY, shuffled + Morton`.
+pub fn measure_order<const D: usize>(
+    case: Case,
+    config: &Configuration<D>,
+    threads: usize,
+    reps: usize,
+) -> Result<Vec<AppResult>> {
+    let n = config.len();
+    let mut perm: Vec<usize> = (0..n).collect();
+    let mut rng = crate::rng::Rng::new(7);
+    for i in (1..n).rev() {
+        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+        perm.swap(i, j);
+    }
+    let shuffled = config.particles().permuted(&perm)?;
+    let order = crate::neighbours::morton_order(shuffled.positions())?;
+    let sorted = shuffled.permuted(&order)?;
+    let x: Vec<f64> = (0..n * D).map(|k| ((k % 17) as f64) / 17.0).collect();
+    let mut y = vec![0.0; n * D];
+    let mut out = Vec::new();
+    for (label, particles) in [("shuffled", shuffled), ("shuffled + Morton", sorted)] {
+        let c = Configuration::new(particles, *config.domain(), *config.kernel(), Par::Rayon)?;
+        let nnz = c.neighbours().nnz();
+        let s = CachedWeights::new(&c, Form::Symmetric);
+        let cn = c.operator(Strategy::CachedNeighbours, Form::Symmetric);
+        let ops: [(&str, &dyn LinearOperator); 2] =
+            [("cached-weights", &s), ("cached-neighbours", &*cn)];
+        for (name, op) in ops {
+            let (t, _) = best_of(reps, || op.apply(&x, &mut y, D));
+            let strategy = format!("{name}, {label}");
+            out.push(AppResult {
+                case,
+                threads,
+                bytes: app_bytes(&strategy, n, nnz, D, D),
+                strategy,
+                ncols: D,
+                seconds: t,
+                nnz,
+            });
+        }
+    }
+    Ok(out)
 }
 
 /// Memory held by one strategy (or the whole step), from the sizes of its data structures.

@@ -8,11 +8,13 @@ mod brute_force;
 mod cell_list;
 mod kdtree;
 mod list;
+mod order;
 
 pub use brute_force::BruteForce;
 pub use cell_list::CellList;
 pub use kdtree::KdTreeSearch;
 pub use list::NeighbourList;
+pub use order::morton_order;
 
 /// A spatial index that proposes candidate neighbours.
 pub trait NeighbourSearch<const D: usize>: Sync {
