@@ -581,7 +581,7 @@ fn ic0_reordered_factor_is_exact_without_fill() {
             &a,
             &Ic0Options {
                 ordering,
-                shift_hint: None,
+                ..Default::default()
             },
         )
         .unwrap();
@@ -603,7 +603,7 @@ fn ic0_reordered_factor_is_exact_without_fill() {
             Ic0Ordering::StrongFirst { .. } => {
                 assert_eq!(&pc.permutation().unwrap()[..4], &[1, 3, 6, 9])
             }
-            Ic0Ordering::ReverseCuthillMcKee => {
+            _ => {
                 let mut p = pc.permutation().unwrap().to_vec();
                 p.sort_unstable();
                 assert_eq!(p, (0..n).collect::<Vec<_>>());
@@ -614,20 +614,28 @@ fn ic0_reordered_factor_is_exact_without_fill() {
 
 /// A reordered IC(0) is the natural-order IC(0) of the permuted matrix P A P^T: the same
 /// factor and, applied to r, the same z up to the permutation, bit for bit (the same
-/// operations in the same order). On the sheared lattice (N = 900), so that dropped fill and
-/// the shift are exercised.
+/// operations in the same order), the partitioned order's parallel parts included. On the
+/// sheared lattice (N = 900), so that dropped fill and the shift are exercised.
 #[test]
 fn ic0_permuted_application_equals_the_permuted_matrix_bit_for_bit() {
     use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, Preconditioner};
     let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
     let a = c.assemble_sparse(Form::Symmetric);
     let n = a.rows();
-    for ordering in [Ic0Ordering::DEFAULT, Ic0Ordering::ReverseCuthillMcKee] {
+    let partitioned = Ic0Ordering::Partitioned {
+        parts: 4,
+        threshold: 0.75,
+    };
+    for ordering in [
+        Ic0Ordering::DEFAULT,
+        Ic0Ordering::ReverseCuthillMcKee,
+        partitioned,
+    ] {
         let pc = Ic0::with_options(
             &a,
             &Ic0Options {
                 ordering,
-                shift_hint: None,
+                ..Default::default()
             },
         )
         .unwrap();
@@ -636,6 +644,14 @@ fn ic0_permuted_application_equals_the_permuted_matrix_bit_for_bit() {
             perm.iter().enumerate().any(|(i, &p)| i != p),
             "{ordering:?}"
         );
+        if ordering == partitioned {
+            // Four non-empty parts, a third of the rows at least in them (at N = 900 the
+            // couplings reach far across the box).
+            let parts = pc.parts();
+            assert_eq!(parts.len(), 5);
+            assert!(parts.windows(2).all(|w| w[0] < w[1]), "{parts:?}");
+            assert!(parts[4] - parts[0] > n / 3, "{parts:?}");
+        }
         let mut inv = vec![0; n];
         for (new, &old) in perm.iter().enumerate() {
             inv[old] = new;
@@ -695,6 +711,7 @@ fn ic0_shift_search_is_independent_of_the_hint() {
             &Ic0Options {
                 ordering: Ic0Ordering::Natural,
                 shift_hint: hint,
+                ..Default::default()
             },
         )
         .unwrap()
@@ -712,5 +729,63 @@ fn ic0_shift_search_is_independent_of_the_hint() {
         if hint == shift {
             assert_eq!(pc.attempts(), 2);
         }
+    }
+}
+
+/// The partitioned IC(0) is the same, bit for bit, on one thread, on two, on four and without
+/// rayon: its parts depend on the matrix only, and each row sees the same operations
+/// whichever thread runs it. The sheared 10^4 lattice (8 parts, index ranges or shells).
+#[test]
+fn ic0_partitioned_is_independent_of_the_threads() {
+    use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, Preconditioner};
+    let c = config2(
+        Arrangement::Perturbed,
+        10000,
+        KernelKind::Gaussian,
+        1.0,
+        1.0,
+    );
+    let a = c.assemble_sparse(Form::Symmetric);
+    let n = a.rows();
+    let r = random_field(n, 2, 9);
+    let r3 = random_field(n, 3, 10);
+    let run = |par: Par, threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let pc = Ic0::with_options(
+                &a,
+                &Ic0Options {
+                    ordering: Ic0Ordering::Partitioned {
+                        parts: 8,
+                        threshold: 0.75,
+                    },
+                    par,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            let (mut z, mut z3) = (vec![0.0; 2 * n], vec![0.0; 3 * n]);
+            pc.apply(&r, &mut z, 2);
+            pc.apply(&r3, &mut z3, 3);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            (
+                pc.parts().to_vec(),
+                bits(pc.factor().data()),
+                bits(&z),
+                bits(&z3),
+            )
+        })
+    };
+    let reference = run(Par::Seq, 1);
+    assert_eq!(reference.0.len(), 9);
+    assert!(reference.0[8] - reference.0[0] > n / 2, "{:?}", reference.0);
+    for (par, threads) in [(Par::Rayon, 1), (Par::Rayon, 2), (Par::Rayon, 4)] {
+        assert!(
+            run(par, threads) == reference,
+            "{par:?} on {threads} threads"
+        );
     }
 }

@@ -1,9 +1,12 @@
+use std::convert::Infallible;
+use std::ops::Range;
 use std::sync::Mutex;
 
 use sprs::CsMat;
 
 use super::Preconditioner;
 use crate::error::{Error, Result};
+use crate::par::{for_each_block, for_each_row, Par};
 
 /// The order in which [`Ic0`] eliminates the unknowns: it factorises P A P^T ~ L L^T and
 /// applies P^T L^-T L^-1 P.
@@ -24,6 +27,26 @@ pub enum Ic0Ordering {
         /// Coupling in (0, 1] from which a row is eliminated first.
         threshold: f64,
     },
+    /// The rows split into `parts` parts (see [`Ic0Ordering::auto_parts`] for `parts: 0`),
+    /// chosen from the matrix alone; a row coupled to a row of a later part is a separator
+    /// row, the others are interior rows. The interiors come first, part by part, then the
+    /// separator, each group strong-first (as [`Ic0Ordering::StrongFirst`]) in the matrix's
+    /// order. Interiors of different parts are not coupled, so they factorise and solve in
+    /// parallel; only the separator is sequential. The parts depend on the matrix and
+    /// `parts` only, never on the number of threads, and so do the bits of the result.
+    ///
+    /// The parts are contiguous index ranges when these leave at most a quarter of the rows
+    /// in the separator (particles in lattice or any spatially sorted order: slabs, which
+    /// wrap across a periodic box like any other coupling); otherwise, or for particles in
+    /// no spatial order, consecutive ranges of the reverse Cuthill-McKee order (breadth-first
+    /// shells of the matrix graph) if these give the smaller separator.
+    Partitioned {
+        /// Number of parts; 0 chooses it from the number of rows
+        /// ([`Ic0Ordering::auto_parts`]).
+        parts: usize,
+        /// Coupling in (0, 1] from which a row is eliminated first within its group.
+        threshold: f64,
+    },
 }
 
 impl Ic0Ordering {
@@ -31,6 +54,13 @@ impl Ic0Ordering {
     /// docs/solvers.md §5 it needs no shift and cuts CG's iterations from 23 to 12 at
     /// N = 10^4 and from 64 to 26 at N = 10^5 against the natural order.
     pub const DEFAULT: Ic0Ordering = Ic0Ordering::StrongFirst { threshold: 0.75 };
+
+    /// The number of parts of [`Ic0Ordering::Partitioned`] with `parts: 0` for `n` rows: one
+    /// per 6250 rows, between 1 and 8 (so 8 from n = 50000; a single part, i.e.
+    /// [`Ic0Ordering::StrongFirst`], below n = 12500).
+    pub fn auto_parts(n: usize) -> usize {
+        (n / 6250).clamp(1, 8)
+    }
 }
 
 impl Default for Ic0Ordering {
@@ -48,6 +78,9 @@ pub struct Ic0Options {
     /// factorisation, [`Ic0::shift`]); `None` starts with no shift. Only where the search
     /// starts: for a given matrix the shift found is the same whatever the hint.
     pub shift_hint: Option<f64>,
+    /// How the parts of an [`Ic0Ordering::Partitioned`] order are factorised and solved
+    /// (the bits do not depend on it); other orders are sequential.
+    pub par: Par,
 }
 
 impl Default for Ic0Options {
@@ -55,6 +88,7 @@ impl Default for Ic0Options {
         Ic0Options {
             ordering: Ic0Ordering::DEFAULT,
             shift_hint: None,
+            par: Par::Rayon,
         }
     }
 }
@@ -74,19 +108,29 @@ impl Default for Ic0Options {
 /// gallops from a hint ([`Ic0Options::shift_hint`], say the previous step's shift) to a
 /// failing and a working neighbour on the grid, so a good hint costs two factorisations;
 /// without one (or with a zero hint) it tries no shift first, then gallops from 1e-4. A
-/// failing attempt stops at its first bad pivot. The result does not depend on the hint as
-/// long as the assumption holds.
+/// failing attempt stops at its first bad pivot (of each part, for a partitioned order).
 ///
 /// The lower-triangle pattern is built once (with the permutation applied), and every
-/// attempt re-copies only the values. An application permutes into a scratch buffer held
-/// inside (sized at the first call for a column count, then reused: no allocation).
+/// attempt re-copies only the values; column indices are u32 (12 bytes an entry instead of
+/// 16). An application reads r through the permutation in its forward sweep (which gathers
+/// along the rows of L) and writes z through the inverse after its backward sweep (which
+/// scatters them), into and out of a scratch buffer held inside (sized at the first call
+/// for a column count, then reused: no allocation).
 #[derive(Debug)]
 pub struct Ic0 {
+    /// L's rows: `offsets`, `cols`, `vals`, the diagonal last in each row.
     offsets: Vec<usize>,
-    cols: Vec<usize>,
+    cols: Vec<u32>,
     vals: Vec<f64>,
     /// New index -> old index; `None` for the natural order.
     perm: Option<Vec<usize>>,
+    /// Old index -> new index (empty for the natural order).
+    inv: Vec<usize>,
+    /// See [`Ic0::parts`].
+    split: Vec<usize>,
+    /// See [`Pattern::mid`].
+    mid: Vec<usize>,
+    par: Par,
     shift: f64,
     attempts: usize,
     scratch: Mutex<Vec<f64>>,
@@ -99,6 +143,10 @@ impl Clone for Ic0 {
             cols: self.cols.clone(),
             vals: self.vals.clone(),
             perm: self.perm.clone(),
+            inv: self.inv.clone(),
+            split: self.split.clone(),
+            mid: self.mid.clone(),
+            par: self.par,
             shift: self.shift,
             attempts: self.attempts,
             scratch: Mutex::new(Vec::new()),
@@ -134,8 +182,8 @@ fn grid_index(alpha: f64) -> usize {
 }
 
 impl Ic0 {
-    /// Factorises the symmetric matrix `a` (CSR, or CSC, read as its transpose) in its own
-    /// order, searching for the shift without a hint.
+    /// Factorises the symmetric matrix `a` (CSR, or CSC, read as its transpose) in the
+    /// default order, searching for the shift without a hint.
     pub fn new(a: &CsMat<f64>) -> Result<Self> {
         Self::with_options(a, &Ic0Options::default())
     }
@@ -153,7 +201,7 @@ impl Ic0 {
 
     /// Factorises `a` with the given options.
     pub fn with_options(a: &CsMat<f64>, options: &Ic0Options) -> Result<Self> {
-        let mut f = Factoriser::new(a, options.ordering)?;
+        let mut f = Factoriser::new(a, options.ordering, options.par)?;
         let found = f.search(options.shift_hint)?;
         Ok(f.finish(found))
     }
@@ -163,7 +211,7 @@ impl Ic0 {
         if !(alpha >= 0.0 && alpha.is_finite()) {
             return Err(Error::invalid("IC(0) shift", format!("{alpha}")));
         }
-        let mut f = Factoriser::new(a, ordering)?;
+        let mut f = Factoriser::new(a, ordering, Par::Rayon)?;
         f.attempt(alpha).map_err(|(i, d)| {
             Error::Factorisation(format!("IC(0) with shift {alpha}: pivot {i} is {d}"))
         })?;
@@ -186,6 +234,14 @@ impl Ic0 {
         self.perm.as_deref()
     }
 
+    /// The boundaries, in the elimination order, of the parts that factorise and solve in
+    /// parallel (`[e_0, e_1, ..., e_P]`, part p the rows `e_p..e_{p+1}`); the rows before
+    /// `e_0` and from `e_P` on (the separator) are sequential. `[0]` for an order without
+    /// parts.
+    pub fn parts(&self) -> &[usize] {
+        &self.split
+    }
+
     /// The factor L in CSR (lower triangular, diagonal last in each row), in the elimination
     /// order.
     pub fn factor(&self) -> CsMat<f64> {
@@ -193,16 +249,93 @@ impl Ic0 {
         CsMat::new(
             (n, n),
             self.offsets.clone(),
-            self.cols.clone(),
+            self.cols.iter().map(|&c| c as usize).collect(),
             self.vals.clone(),
         )
+    }
+
+    /// Both sweeps for `K` columns at column `c0` of row-major blocks of `stride` columns:
+    /// y = L^-T L^-1 (P r). Forward: the strong separator, the parts through
+    /// [`for_each_part`], the rest. Backward: the rest, the parts (their own columns), the
+    /// parts' strong separator columns (rows in decreasing order, as the sequential sweep
+    /// would subtract them), the strong separator.
+    fn sweeps<const K: usize>(
+        &self,
+        r: &[f64],
+        y: &mut [f64],
+        perm: Option<&[usize]>,
+        stride: usize,
+        c0: usize,
+    ) {
+        let n = self.offsets.len() - 1;
+        let split = &self.split[..];
+        let parts = split.len() - 1;
+        let (a, b) = (split[0], split[parts]);
+        let l = Lower {
+            offsets: &self.offsets,
+            cols: &self.cols,
+            vals: &self.vals,
+        };
+        let mid = &self.mid[..];
+        forward::<K>(&l, perm, r, y, 0, 0..a, stride, c0);
+        let (pre, rest) = y.split_at_mut(a * stride);
+        let pre: &[f64] = pre;
+        let Ok(()) = for_each_part(
+            self.par,
+            0..parts,
+            &mut rest[..(b - a) * stride],
+            &|p| split[p] * stride,
+            &mut [0u8; 0],
+            &|_| 0,
+            &|p, block, _| -> std::result::Result<(), Infallible> {
+                let rows = split[p]..split[p + 1];
+                forward_part::<K>(&l, mid, a, perm, r, pre, block, rows, stride, c0);
+                Ok(())
+            },
+        );
+        forward::<K>(&l, perm, r, y, 0, b..n, stride, c0);
+        backward::<K>(&l, y, 0, b..n, stride, c0);
+        let Ok(()) = for_each_part(
+            self.par,
+            0..parts,
+            &mut y[a * stride..b * stride],
+            &|p| split[p] * stride,
+            &mut [0u8; 0],
+            &|_| 0,
+            &|p, block, _| -> std::result::Result<(), Infallible> {
+                let rows = split[p]..split[p + 1];
+                backward_part::<K>(&l, mid, a, block, rows, stride, c0);
+                Ok(())
+            },
+        );
+        for i in (a..b).rev() {
+            let yi: [f64; K] = y[i * stride + c0..][..K].try_into().expect("K entries");
+            let lo = l.offsets[i];
+            for (&col, &v) in l.cols[lo..mid[i - a]].iter().zip(&l.vals[lo..]) {
+                let yj = &mut y[col as usize * stride + c0..][..K];
+                for c in 0..K {
+                    yj[c] -= v * yi[c];
+                }
+            }
+        }
+        backward::<K>(&l, y, 0, 0..a, stride, c0);
+    }
+
+    /// y = L^-T L^-1 (P r) for `k` columns (y in the elimination order).
+    fn solve(&self, r: &[f64], y: &mut [f64], k: usize, perm: Option<&[usize]>) {
+        match k {
+            1 => self.sweeps::<1>(r, y, perm, 1, 0),
+            2 => self.sweeps::<2>(r, y, perm, 2, 0),
+            3 => self.sweeps::<3>(r, y, perm, 3, 0),
+            _ => (0..k).for_each(|c0| self.sweeps::<1>(r, y, perm, k, c0)),
+        }
     }
 }
 
 /// The permuted lower-triangle pattern with the values of A, and the buffers of the attempts.
 struct Factoriser {
     offsets: Vec<usize>,
-    cols: Vec<usize>,
+    cols: Vec<u32>,
     base: Vec<f64>,
     /// The current attempt.
     work: Vec<f64>,
@@ -210,45 +343,66 @@ struct Factoriser {
     best: Vec<f64>,
     /// The current row scattered (zero elsewhere).
     w: Vec<f64>,
+    /// The scatter rows of the parts (see [`factor`]).
+    wp: Vec<f64>,
     perm: Option<Vec<usize>>,
+    split: Vec<usize>,
+    /// See [`Pattern::mid`].
+    mid: Vec<usize>,
+    par: Par,
     attempts: usize,
 }
 
+fn check_threshold(threshold: f64) -> Result<()> {
+    if threshold > 0.0 && threshold <= 1.0 {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            "IC(0) coupling threshold",
+            format!("{threshold} must lie in (0, 1]"),
+        ))
+    }
+}
+
 impl Factoriser {
-    fn new(a: &CsMat<f64>, ordering: Ic0Ordering) -> Result<Self> {
+    fn new(a: &CsMat<f64>, ordering: Ic0Ordering, par: Par) -> Result<Self> {
         let n = a.rows();
         if a.cols() != n {
             return Err(Error::invalid("matrix", "must be square"));
         }
+        if u32::try_from(n).is_err() {
+            return Err(Error::invalid("matrix", "IC(0) takes fewer than 2^32 rows"));
+        }
         // A symmetric matrix is its own transpose: a CSC matrix's outer slices are its rows.
         let (ip, ind, val) = (a.indptr(), a.indices(), a.data());
         let ip = ip.raw_storage();
+        let mut split = vec![0];
         let perm = match ordering {
             Ic0Ordering::Natural => None,
             Ic0Ordering::ReverseCuthillMcKee => Some(rcm(n, ip, ind)),
             Ic0Ordering::StrongFirst { threshold } => {
-                if !(threshold > 0.0 && threshold <= 1.0) {
-                    return Err(Error::invalid(
-                        "IC(0) coupling threshold",
-                        format!("{threshold} must lie in (0, 1]"),
-                    ));
-                }
+                check_threshold(threshold)?;
                 Some(strong_first(n, ip, ind, val, threshold))
+            }
+            Ic0Ordering::Partitioned { parts, threshold } => {
+                check_threshold(threshold)?;
+                let parts = if parts == 0 {
+                    Ic0Ordering::auto_parts(n)
+                } else {
+                    parts
+                };
+                let (order, bounds) = partitioned(n, ip, ind, val, parts, threshold);
+                split = bounds;
+                Some(order)
             }
         };
         let lower = (ip[n] - ip[0] + n) / 2 + n;
         let mut offsets = Vec::with_capacity(n + 1);
-        let mut cols = Vec::with_capacity(lower);
+        let mut cols: Vec<u32> = Vec::with_capacity(lower);
         let mut base = Vec::with_capacity(lower);
         offsets.push(0);
         // Row i of the factor is row perm[i] of A, its columns renumbered by the inverse.
-        let inv = perm.as_ref().map(|p| {
-            let mut inv = vec![0usize; n];
-            for (new, &old) in p.iter().enumerate() {
-                inv[old] = new;
-            }
-            inv
-        });
+        let inv = perm.as_ref().map(|p| inverse(p));
         for i in 0..n {
             let old = perm.as_ref().map_or(i, |p| p[i]);
             let (lo, hi) = (ip[old] - ip[0], ip[old + 1] - ip[0]);
@@ -257,18 +411,25 @@ impl Factoriser {
             for q in lo..hi {
                 let j = inv.as_ref().map_or(ind[q], |v| v[ind[q]]);
                 if j < i {
-                    cols.push(j);
+                    cols.push(j as u32);
                     base.push(val[q]);
                 } else if j == i {
                     d = val[q];
                 }
             }
             sort_segment(&mut cols[start..], &mut base[start..]);
-            cols.push(i);
+            cols.push(i as u32);
             base.push(d);
             offsets.push(cols.len());
         }
         let len = cols.len();
+        let (a, b) = (split[0], split[split.len() - 1]);
+        let mid = (a..b)
+            .map(|i| {
+                let (lo, hi) = (offsets[i], offsets[i + 1] - 1);
+                lo + cols[lo..hi].partition_point(|&c| (c as usize) < a)
+            })
+            .collect();
         Ok(Factoriser {
             offsets,
             cols,
@@ -276,7 +437,11 @@ impl Factoriser {
             work: vec![0.0; len],
             best: vec![0.0; len],
             w: vec![0.0; n],
+            wp: vec![0.0; (split.len() - 1) * a + b - a],
             perm,
+            split,
+            mid,
+            par,
             attempts: 0,
         })
     }
@@ -286,20 +451,27 @@ impl Factoriser {
     fn attempt(&mut self, alpha: f64) -> std::result::Result<(), (usize, f64)> {
         self.attempts += 1;
         self.work.copy_from_slice(&self.base);
+        let pat = Pattern {
+            offsets: &self.offsets,
+            cols: &self.cols,
+            mid: &self.mid,
+            split: &self.split,
+        };
         let r = factor(
-            &self.offsets,
-            &self.cols,
+            &pat,
             &mut self.work,
             &mut self.w,
+            &mut self.wp,
             alpha,
+            self.par,
         );
         if r.is_err() {
-            // The failed row leaves its scatter entries set.
+            // The failed rows leave their scatter entries set.
             self.w.fill(0.0);
+            self.wp.fill(0.0);
         }
         r
     }
-
     /// Tries grid point `m`; on success keeps its values as the best so far.
     fn works(&mut self, m: usize) -> bool {
         let ok = self.attempt(grid_shift(m)).is_ok();
@@ -371,11 +543,16 @@ impl Factoriser {
     }
 
     fn finish(self, shift: f64) -> Ic0 {
+        let inv = self.perm.as_deref().map_or_else(Vec::new, inverse);
         Ic0 {
             offsets: self.offsets,
             cols: self.cols,
             vals: self.best,
             perm: self.perm,
+            inv,
+            split: self.split,
+            mid: self.mid,
+            par: self.par,
             shift,
             attempts: self.attempts,
             scratch: Mutex::new(Vec::new()),
@@ -383,9 +560,17 @@ impl Factoriser {
     }
 }
 
+fn inverse(perm: &[usize]) -> Vec<usize> {
+    let mut inv = vec![0usize; perm.len()];
+    for (new, &old) in perm.iter().enumerate() {
+        inv[old] = new;
+    }
+    inv
+}
+
 /// Sorts a short row segment by column (insertion sort: rows of A are normally sorted
 /// already, or nearly so after a permutation).
-fn sort_segment(cols: &mut [usize], vals: &mut [f64]) {
+fn sort_segment(cols: &mut [u32], vals: &mut [f64]) {
     for a in 1..cols.len() {
         let (c, v) = (cols[a], vals[a]);
         let mut b = a;
@@ -399,44 +584,139 @@ fn sort_segment(cols: &mut [usize], vals: &mut [f64]) {
     }
 }
 
-/// Up-looking IC(0) in place: row i of L from row i of the lower triangle and the rows
-/// before it. L_ij = (a_ij - sum_{k<j} L_ik L_jk) / L_jj over the common pattern, the sum in
-/// increasing k; L_ii = sqrt(a_ii (1 + alpha) - sum_k L_ik^2). Row i is scattered into the
-/// dense `w` (all zero on entry and on a successful return), so the sums run over row j
-/// without tests: the columns of row j outside row i's pattern contribute exact zeros. On
-/// failure: the row and its pivot a_ii (1 + alpha) - sum_k L_ik^2.
+/// Runs `f(p, a_p, b_p)` for the parts p in `parts`: `a_p = a[at_a(p)..at_a(p + 1)]` with
+/// `a` starting at `at_a(parts.start)`, and the same for `b`. With [`Par::Rayon`], halves of
+/// the range in `rayon::join` (no allocation); each part's work is the same whatever the
+/// threads. The error of the first failing part, in part order.
+#[allow(clippy::type_complexity)]
+fn for_each_part<A: Send, B: Send, E: Send>(
+    par: Par,
+    parts: Range<usize>,
+    a: &mut [A],
+    at_a: &(dyn Fn(usize) -> usize + Sync),
+    b: &mut [B],
+    at_b: &(dyn Fn(usize) -> usize + Sync),
+    f: &(dyn Fn(usize, &mut [A], &mut [B]) -> std::result::Result<(), E> + Sync),
+) -> std::result::Result<(), E> {
+    match parts.len() {
+        0 => Ok(()),
+        1 => f(parts.start, a, b),
+        len => {
+            let mid = parts.start + len / 2;
+            let (a0, a1) = a.split_at_mut(at_a(mid) - at_a(parts.start));
+            let (b0, b1) = b.split_at_mut(at_b(mid) - at_b(parts.start));
+            let mut left = move || for_each_part(par, parts.start..mid, a0, at_a, b0, at_b, f);
+            let mut right = move || for_each_part(par, mid..parts.end, a1, at_a, b1, at_b, f);
+            let (r0, r1) = match par {
+                Par::Seq => (left(), right()),
+                Par::Rayon => rayon::join(left, right),
+            };
+            r0.and(r1)
+        }
+    }
+}
+
+/// The factor's pattern and, for the rows of the parts, where their own part's columns
+/// start (after the strong separator's).
+struct Pattern<'a> {
+    offsets: &'a [usize],
+    cols: &'a [u32],
+    /// For row i of a part, `mid[i - split[0]]`: its first entry in a column >= split[0].
+    mid: &'a [usize],
+    split: &'a [usize],
+}
+
+/// IC(0) in place: the strong separator rows, the parts through [`for_each_part`] (each with
+/// its own scatter row `wp`, `split[0]` entries for the strong separator's columns and one
+/// for each of its rows), then the rest. The same operations on each row as [`factor_rows`]
+/// on all rows in order. On failure: the row (of the first failing group or part) and its
+/// pivot.
 fn factor(
-    offsets: &[usize],
-    cols: &[usize],
+    pat: &Pattern,
     vals: &mut [f64],
     w: &mut [f64],
+    wp: &mut [f64],
+    alpha: f64,
+    par: Par,
+) -> std::result::Result<(), (usize, f64)> {
+    let (offsets, cols, split) = (pat.offsets, pat.cols, pat.split);
+    let n = offsets.len() - 1;
+    let parts = split.len() - 1;
+    let (a, b) = (split[0], split[parts]);
+    factor_rows(offsets, cols, vals, w, 0..a, alpha)?;
+    let (done, rest) = vals.split_at_mut(offsets[a]);
+    let done: &[f64] = done;
+    for_each_part(
+        par,
+        0..parts,
+        &mut rest[..offsets[b] - offsets[a]],
+        &|p| offsets[split[p]],
+        wp,
+        &|p| p * a + split[p],
+        &|p, v, w| factor_part(pat, done, v, w, split[p]..split[p + 1], alpha),
+    )?;
+    factor_rows(offsets, cols, vals, w, b..n, alpha)
+}
+
+/// [`factor_rows`] for the rows of one part: `done` holds the strong separator's entries,
+/// `vals` the part's; the scatter row `w` holds the strong separator's columns, then the
+/// part's rows. A row of the part has the strong separator's columns first, then its own
+/// part's, and a row of the strong separator only the strong separator's: so each sum runs
+/// in two loops without tests, in the same order as [`factor_rows`]'s one.
+fn factor_part(
+    pat: &Pattern,
+    done: &[f64],
+    vals: &mut [f64],
+    w: &mut [f64],
+    rows: Range<usize>,
     alpha: f64,
 ) -> std::result::Result<(), (usize, f64)> {
-    let n = offsets.len() - 1;
-    for i in 0..n {
-        let (lo, hi) = (offsets[i], offsets[i + 1]);
-        let (done, row) = vals.split_at_mut(lo);
-        let row = &mut row[..hi - lo];
-        let (row_cols, m) = (&cols[lo..hi - 1], hi - lo - 1);
-        for (&c, &v) in row_cols.iter().zip(row.iter()) {
-            w[c] = v;
+    let (offsets, cols) = (pat.offsets, pat.cols);
+    let a = pat.split[0];
+    let (first, base) = (rows.start, offsets[rows.start]);
+    // Scatter index of column c: c in the strong separator, a + c - first in the part.
+    let own = a.wrapping_sub(first);
+    for i in rows {
+        let (lo, mid, hi) = (offsets[i], pat.mid[i - a], offsets[i + 1] - 1);
+        let (mine, row) = vals.split_at_mut(lo - base);
+        let row = &mut row[..hi + 1 - lo];
+        let m = hi - lo;
+        for (q, &c) in (lo..mid).zip(&cols[lo..mid]) {
+            w[c as usize] = row[q - lo];
         }
-        for q in 0..m {
-            let j = row_cols[q];
+        for (q, &c) in (mid..hi).zip(&cols[mid..hi]) {
+            w[own.wrapping_add(c as usize)] = row[q - lo];
+        }
+        for q in lo..hi {
+            let j = cols[q] as usize;
             let (jlo, jhi) = (offsets[j], offsets[j + 1] - 1);
-            let mut s = w[j];
-            // Columns of row j are < j: only entries of row i already final are read.
-            for (&c, &v) in cols[jlo..jhi].iter().zip(&done[jlo..jhi]) {
-                s -= w[c] * v;
-            }
-            let l = s / done[jhi];
-            w[j] = l;
-            row[q] = l;
+            let (l, wj) = if j < a {
+                let mut s = w[j];
+                for (&c, &v) in cols[jlo..jhi].iter().zip(&done[jlo..jhi]) {
+                    s -= w[c as usize] * v;
+                }
+                (s / done[jhi], j)
+            } else {
+                let jmid = pat.mid[j - a];
+                let wj = own.wrapping_add(j);
+                let mut s = w[wj];
+                for (&c, &v) in cols[jlo..jmid].iter().zip(&mine[jlo - base..jmid - base]) {
+                    s -= w[c as usize] * v;
+                }
+                for (&c, &v) in cols[jmid..jhi].iter().zip(&mine[jmid - base..jhi - base]) {
+                    s -= w[own.wrapping_add(c as usize)] * v;
+                }
+                (s / mine[jhi - base], wj)
+            };
+            w[wj] = l;
+            row[q - lo] = l;
         }
         let mut sq = 0.0;
-        for (&c, &v) in row_cols.iter().zip(row.iter()) {
+        for (q, &c) in (lo..hi).zip(&cols[lo..hi]) {
+            let v = row[q - lo];
             sq += v * v;
-            w[c] = 0.0;
+            let c = c as usize;
+            w[if q < mid { c } else { own.wrapping_add(c) }] = 0.0;
         }
         let d = row[m] * (1.0 + alpha) - sq;
         if !(d > 0.0 && d.is_finite()) {
@@ -445,6 +725,197 @@ fn factor(
         row[m] = d.sqrt();
     }
     Ok(())
+}
+
+/// Up-looking IC(0) of `rows`, in place: row i of L from row i of the lower triangle and the
+/// rows before it. L_ij = (a_ij - sum_{k<j} L_ik L_jk) / L_jj over the common pattern, the
+/// sum in increasing k; L_ii = sqrt(a_ii (1 + alpha) - sum_k L_ik^2). Row i is scattered
+/// into the dense `w` (all zero on entry and on a successful return), so the sums run over
+/// row j without tests: the columns of row j outside row i's pattern contribute exact
+/// zeros. On failure: the row and its pivot a_ii (1 + alpha) - sum_k L_ik^2.
+fn factor_rows(
+    offsets: &[usize],
+    cols: &[u32],
+    vals: &mut [f64],
+    w: &mut [f64],
+    rows: Range<usize>,
+    alpha: f64,
+) -> std::result::Result<(), (usize, f64)> {
+    for i in rows {
+        let (lo, hi) = (offsets[i], offsets[i + 1]);
+        let (done, row) = vals.split_at_mut(lo);
+        let row = &mut row[..hi - lo];
+        let (row_cols, m) = (&cols[lo..hi - 1], hi - lo - 1);
+        for (&c, &v) in row_cols.iter().zip(row.iter()) {
+            w[c as usize] = v;
+        }
+        for q in 0..m {
+            let j = row_cols[q] as usize;
+            let (jlo, jhi) = (offsets[j], offsets[j + 1] - 1);
+            let mut s = w[j];
+            // Columns of row j are < j: only entries of row i already final are read.
+            for (&c, &v) in cols[jlo..jhi].iter().zip(&done[jlo..jhi]) {
+                s -= w[c as usize] * v;
+            }
+            let l = s / done[jhi];
+            w[j] = l;
+            row[q] = l;
+        }
+        let mut sq = 0.0;
+        for (&c, &v) in row_cols.iter().zip(row.iter()) {
+            sq += v * v;
+            w[c as usize] = 0.0;
+        }
+        let d = row[m] * (1.0 + alpha) - sq;
+        if !(d > 0.0 && d.is_finite()) {
+            return Err((i, d));
+        }
+        row[m] = d.sqrt();
+    }
+    Ok(())
+}
+
+/// Whether each row's strongest normalised coupling reaches `threshold`.
+fn strong_rows(n: usize, ip: &[usize], ind: &[usize], val: &[f64], threshold: f64) -> Vec<bool> {
+    let o = ip[0];
+    let mut diag = vec![0.0; n];
+    for (i, d) in diag.iter_mut().enumerate() {
+        for q in ip[i] - o..ip[i + 1] - o {
+            if ind[q] == i {
+                *d = val[q];
+            }
+        }
+    }
+    // a_ij >= t sqrt(a_ii a_jj)  <=>  a_ij^2 >= t^2 a_ii a_jj (a_ij > 0): no square roots.
+    let t2 = threshold * threshold;
+    (0..n)
+        .map(|i| {
+            (ip[i] - o..ip[i + 1] - o).any(|q| {
+                let j = ind[q];
+                j != i && val[q] > 0.0 && val[q] * val[q] >= t2 * diag[i] * diag[j]
+            })
+        })
+        .collect()
+}
+
+/// The rows with a normalised coupling >= `threshold` first, each group in the natural order.
+fn strong_first(n: usize, ip: &[usize], ind: &[usize], val: &[f64], threshold: f64) -> Vec<usize> {
+    let strong = strong_rows(n, ip, ind, val, threshold);
+    let mut order: Vec<usize> = (0..n).filter(|&i| strong[i]).collect();
+    order.extend((0..n).filter(|&i| !strong[i]));
+    order
+}
+
+/// Separator rows of the parts `part`: those coupled to a row of a later part. Interiors of
+/// different parts are then never coupled (of two coupled rows the one in the earlier part
+/// is a separator row), and each boundary between two parts costs one side only.
+fn separator(n: usize, ip: &[usize], ind: &[usize], part: &[u32]) -> Vec<bool> {
+    let o = ip[0];
+    (0..n)
+        .map(|i| {
+            ind[ip[i] - o..ip[i + 1] - o]
+                .iter()
+                .any(|&j| part[j] > part[i])
+        })
+        .collect()
+}
+
+/// The order of [`Ic0Ordering::Partitioned`] (new index -> old) and its boundaries
+/// `[a, e_1, ..., e_P]`: the strong separator rows (`..a`), the interiors of the parts (part
+/// p the rows `e_p..e_{p+1}`, with `e_0 = a`), then the weak separator rows (`e_P..`).
+///
+/// The strong separator rows come first because their order among the strong rows matters
+/// (docs/solvers.md §5): at N = 10^5 (8 parts) this order takes 15 CG iterations where
+/// strong-first takes 14, the whole separator last 18, and the strong separator rows after
+/// the strong interior rows need a shift (33).
+fn partitioned(
+    n: usize,
+    ip: &[usize],
+    ind: &[usize],
+    val: &[f64],
+    parts: usize,
+    threshold: f64,
+) -> (Vec<usize>, Vec<usize>) {
+    let parts = parts.clamp(1, n.max(1));
+    let count = |s: &[bool]| s.iter().filter(|&&b| b).count();
+    // Index ranges: slabs for particles in lattice (or any spatially sorted) order.
+    let mut part: Vec<u32> = (0..n).map(|i| (i * parts / n) as u32).collect();
+    let mut sep = separator(n, ip, ind, &part);
+    if count(&sep) * 4 > n {
+        // Ranges of a breadth-first order: shells of the graph, whatever the row order (on a
+        // periodic lattice, rings about a row).
+        let mut shells = vec![0u32; n];
+        for (k, &i) in bfs_order(n, ip, ind).iter().enumerate() {
+            shells[i] = (k * parts / n) as u32;
+        }
+        let shell_sep = separator(n, ip, ind, &shells);
+        if count(&shell_sep) < count(&sep) {
+            part = shells;
+            sep = shell_sep;
+        }
+    }
+    let strong = strong_rows(n, ip, ind, val, threshold);
+    let mut order: Vec<usize> = (0..n).filter(|&i| sep[i] && strong[i]).collect();
+    let mut bounds = vec![order.len(); parts + 1];
+    for i in (0..n).filter(|&i| !sep[i]) {
+        bounds[part[i] as usize + 1] += 1;
+    }
+    for p in 0..parts {
+        bounds[p + 1] += bounds[p] - bounds[0];
+    }
+    order.resize(n, 0);
+    let mut next = bounds.clone();
+    for pass in [true, false] {
+        for i in (0..n).filter(|&i| !sep[i] && strong[i] == pass) {
+            let p = part[i] as usize;
+            order[next[p]] = i;
+            next[p] += 1;
+        }
+    }
+    let mut k = bounds[parts];
+    for i in (0..n).filter(|&i| sep[i] && !strong[i]) {
+        order[k] = i;
+        k += 1;
+    }
+    (order, bounds)
+}
+
+/// A breadth-first order of the rows, each component from the last row reached by a first
+/// breadth-first search from its lowest row (a cheap stand-in for a peripheral row).
+fn bfs_order(n: usize, ip: &[usize], ind: &[usize]) -> Vec<usize> {
+    let o = ip[0];
+    let mut seen = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    let bfs = |root: usize, seen: &mut [bool], order: &mut Vec<usize>| {
+        let first = order.len();
+        seen[root] = true;
+        order.push(root);
+        let mut head = first;
+        while head < order.len() {
+            let i = order[head];
+            head += 1;
+            for &j in &ind[ip[i] - o..ip[i + 1] - o] {
+                if !seen[j] {
+                    seen[j] = true;
+                    order.push(j);
+                }
+            }
+        }
+        first
+    };
+    for start in 0..n {
+        if seen[start] {
+            continue;
+        }
+        let first = bfs(start, &mut seen, &mut order);
+        let far = order[order.len() - 1];
+        for &i in &order[first..] {
+            seen[i] = false;
+        }
+        order.truncate(first);
+        bfs(far, &mut seen, &mut order);
+    }
+    order
 }
 
 /// Reverse Cuthill-McKee: new index -> old index.
@@ -525,121 +996,178 @@ fn rcm(n: usize, ip: &[usize], ind: &[usize]) -> Vec<usize> {
     order
 }
 
-/// The rows with a normalised coupling >= `threshold` first, each group in the natural order.
-fn strong_first(n: usize, ip: &[usize], ind: &[usize], val: &[f64], threshold: f64) -> Vec<usize> {
-    let o = ip[0];
-    let mut diag = vec![0.0; n];
-    for (i, d) in diag.iter_mut().enumerate() {
-        for q in ip[i] - o..ip[i + 1] - o {
-            if ind[q] == i {
-                *d = val[q];
-            }
-        }
-    }
-    // a_ij >= t sqrt(a_ii a_jj)  <=>  a_ij^2 >= t^2 a_ii a_jj (a_ij > 0): no square roots.
-    let t2 = threshold * threshold;
-    let strong: Vec<bool> = (0..n)
-        .map(|i| {
-            (ip[i] - o..ip[i + 1] - o).any(|q| {
-                let j = ind[q];
-                j != i && val[q] > 0.0 && val[q] * val[q] >= t2 * diag[i] * diag[j]
-            })
-        })
-        .collect();
-    let mut order: Vec<usize> = (0..n).filter(|&i| strong[i]).collect();
-    order.extend((0..n).filter(|&i| !strong[i]));
-    order
+/// L's rows, borrowed.
+struct Lower<'a> {
+    offsets: &'a [usize],
+    cols: &'a [u32],
+    vals: &'a [f64],
 }
 
-/// Forward and backward substitution in place on the row-major block `z` of `k` columns.
-fn solve_in_place(offsets: &[usize], cols: &[usize], vals: &[f64], z: &mut [f64], k: usize) {
-    match k {
-        1 => solve_columns::<1>(offsets, cols, vals, z),
-        2 => solve_columns::<2>(offsets, cols, vals, z),
-        3 => solve_columns::<3>(offsets, cols, vals, z),
-        _ => solve_any(offsets, cols, vals, z, k),
-    }
-}
-
-/// [`solve_any`] with the column count fixed at compile time: one pass over each row of L
-/// serves all `K` columns (register accumulators, one contiguous load per entry). Each column
-/// sees the same operations in the same order, so the bits are those of `solve_any`.
-fn solve_columns<const K: usize>(offsets: &[usize], cols: &[usize], vals: &[f64], z: &mut [f64]) {
-    let n = offsets.len() - 1;
-    for i in 0..n {
-        let (lo, hi) = (offsets[i], offsets[i + 1]);
-        let mut s: [f64; K] = z[i * K..][..K].try_into().expect("K entries");
-        for p in lo..hi - 1 {
-            let v = vals[p];
-            let zj: &[f64; K] = z[cols[p] * K..][..K].try_into().expect("K entries");
+/// Forward substitution over `rows` for `K` columns (at column `c0` of rows of `stride`
+/// entries): y_i = (r_{P i} - sum_j L_ij y_j) / L_ii, the sum in increasing j, all `K`
+/// columns in one pass over the row (register accumulators). `y` starts at row `first` (a
+/// part's rows are coupled to its own only); r is read through the permutation `perm`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn forward<const K: usize>(
+    l: &Lower,
+    perm: Option<&[usize]>,
+    r: &[f64],
+    y: &mut [f64],
+    first: usize,
+    rows: Range<usize>,
+    stride: usize,
+    c0: usize,
+) {
+    for i in rows {
+        let (lo, hi) = (l.offsets[i], l.offsets[i + 1] - 1);
+        let src = perm.map_or(i, |p| p[i]) * stride + c0;
+        let mut s: [f64; K] = r[src..][..K].try_into().expect("K entries");
+        for (&col, &v) in l.cols[lo..hi].iter().zip(&l.vals[lo..hi]) {
+            let yj = &y[(col as usize - first) * stride + c0..][..K];
             for c in 0..K {
-                s[c] -= v * zj[c];
+                s[c] -= v * yj[c];
             }
         }
-        let d = vals[hi - 1];
+        let d = l.vals[hi];
+        let out = &mut y[(i - first) * stride + c0..][..K];
         for c in 0..K {
-            z[i * K + c] = s[c] / d;
+            out[c] = s[c] / d;
         }
     }
-    for i in (0..n).rev() {
-        let (lo, hi) = (offsets[i], offsets[i + 1]);
-        let d = vals[hi - 1];
+}
+
+/// Backward substitution over `rows`, in decreasing order, the same layout: once y_i is
+/// final, y_i / L_ii, row i of L is scattered into the y_j (j < i) it couples to. `y`
+/// starts at row `first`: a separator sweep (`first` = 0) scatters into every part, a part's
+/// only into its own rows. Faster than gathering from a stored L^T (5.3 against 6.7 ms
+/// forward and backward at N = 10^5, two columns; the gather's one accumulator a row is a
+/// chain of dependent subtractions), and the order of the subtractions into each y_j is
+/// the same (decreasing i) either way.
+#[inline(always)]
+fn backward<const K: usize>(
+    l: &Lower,
+    y: &mut [f64],
+    first: usize,
+    rows: Range<usize>,
+    stride: usize,
+    c0: usize,
+) {
+    for i in rows.rev() {
+        let (lo, hi) = (l.offsets[i], l.offsets[i + 1] - 1);
+        let d = l.vals[hi];
+        let at = (i - first) * stride + c0;
         let mut zi = [0.0; K];
         for c in 0..K {
-            zi[c] = z[i * K + c] / d;
-            z[i * K + c] = zi[c];
+            zi[c] = y[at + c] / d;
+            y[at + c] = zi[c];
         }
-        for p in lo..hi - 1 {
-            let v = vals[p];
-            let zj = &mut z[cols[p] * K..][..K];
+        for (&col, &v) in l.cols[lo..hi].iter().zip(&l.vals[lo..hi]) {
+            let yj = &mut y[(col as usize - first) * stride + c0..][..K];
             for c in 0..K {
-                zj[c] -= v * zi[c];
+                yj[c] -= v * zi[c];
             }
         }
     }
 }
 
-/// L L^T z = z in place for any column count.
-fn solve_any(offsets: &[usize], cols: &[usize], vals: &[f64], z: &mut [f64], k: usize) {
-    let n = offsets.len() - 1;
-    for i in 0..n {
-        let (lo, hi) = (offsets[i], offsets[i + 1]);
-        for c in 0..k {
-            let mut s = z[i * k + c];
-            for p in lo..hi - 1 {
-                s -= vals[p] * z[cols[p] * k + c];
+/// [`forward`] for the rows of one part (`y` from row `rows.start`): the strong separator's
+/// columns (first in each row, below `mid`) read from `pre`, the part's own from `y`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn forward_part<const K: usize>(
+    l: &Lower,
+    mid: &[usize],
+    a: usize,
+    perm: Option<&[usize]>,
+    r: &[f64],
+    pre: &[f64],
+    y: &mut [f64],
+    rows: Range<usize>,
+    stride: usize,
+    c0: usize,
+) {
+    let first = rows.start;
+    for i in rows {
+        let (lo, m, hi) = (l.offsets[i], mid[i - a], l.offsets[i + 1] - 1);
+        let src = perm.map_or(i, |p| p[i]) * stride + c0;
+        let mut s: [f64; K] = r[src..][..K].try_into().expect("K entries");
+        for (&col, &v) in l.cols[lo..m].iter().zip(&l.vals[lo..m]) {
+            let yj = &pre[col as usize * stride + c0..][..K];
+            for c in 0..K {
+                s[c] -= v * yj[c];
             }
-            z[i * k + c] = s / vals[hi - 1];
+        }
+        for (&col, &v) in l.cols[m..hi].iter().zip(&l.vals[m..hi]) {
+            let yj = &y[(col as usize - first) * stride + c0..][..K];
+            for c in 0..K {
+                s[c] -= v * yj[c];
+            }
+        }
+        let d = l.vals[hi];
+        let out = &mut y[(i - first) * stride + c0..][..K];
+        for c in 0..K {
+            out[c] = s[c] / d;
         }
     }
-    for i in (0..n).rev() {
-        let (lo, hi) = (offsets[i], offsets[i + 1]);
-        for c in 0..k {
-            let zi = z[i * k + c] / vals[hi - 1];
-            z[i * k + c] = zi;
-            for p in lo..hi - 1 {
-                z[cols[p] * k + c] -= vals[p] * zi;
+}
+
+/// [`backward`] for the rows of one part, scattering into its own rows only (`y` from row
+/// `rows.start`); the strong separator's columns are left to the caller.
+#[inline(always)]
+fn backward_part<const K: usize>(
+    l: &Lower,
+    mid: &[usize],
+    a: usize,
+    y: &mut [f64],
+    rows: Range<usize>,
+    stride: usize,
+    c0: usize,
+) {
+    let first = rows.start;
+    for i in rows.rev() {
+        let (m, hi) = (mid[i - a], l.offsets[i + 1] - 1);
+        let d = l.vals[hi];
+        let at = (i - first) * stride + c0;
+        let mut yi = [0.0; K];
+        for c in 0..K {
+            yi[c] = y[at + c] / d;
+            y[at + c] = yi[c];
+        }
+        for (&col, &v) in l.cols[m..hi].iter().zip(&l.vals[m..hi]) {
+            let yj = &mut y[(col as usize - first) * stride + c0..][..K];
+            for c in 0..K {
+                yj[c] -= v * yi[c];
             }
         }
     }
+}
+
+/// z_old = y_{inv[old]}, `K` columns (a fixed-size copy, not a call per row).
+fn unpermute<const K: usize>(par: Par, y: &[f64], inv: &[usize], z: &mut [f64]) {
+    for_each_block(par, z, K, |first, block| {
+        for (row, &new) in block.chunks_exact_mut(K).zip(&inv[first..]) {
+            let src: &[f64; K] = y[new * K..][..K].try_into().expect("K entries");
+            row.copy_from_slice(src);
+        }
+    });
 }
 
 impl Preconditioner for Ic0 {
     fn apply(&self, r: &[f64], z: &mut [f64], k: usize) {
         match &self.perm {
-            None => {
-                z.copy_from_slice(r);
-                solve_in_place(&self.offsets, &self.cols, &self.vals, z, k);
-            }
+            None => self.solve(r, z, k, None),
             Some(p) => {
                 let mut y = self.scratch.lock().unwrap_or_else(|e| e.into_inner());
                 y.resize(r.len(), 0.0); // allocates only when the column count grows
-                for (i, &old) in p.iter().enumerate() {
-                    y[i * k..(i + 1) * k].copy_from_slice(&r[old * k..(old + 1) * k]);
-                }
-                solve_in_place(&self.offsets, &self.cols, &self.vals, &mut y, k);
-                for (i, &old) in p.iter().enumerate() {
-                    z[old * k..(old + 1) * k].copy_from_slice(&y[i * k..(i + 1) * k]);
+                self.solve(r, &mut y, k, Some(p));
+                match k {
+                    1 => unpermute::<1>(self.par, &y, &self.inv, z),
+                    2 => unpermute::<2>(self.par, &y, &self.inv, z),
+                    3 => unpermute::<3>(self.par, &y, &self.inv, z),
+                    _ => for_each_row(self.par, z, k, |old, row| {
+                        row.copy_from_slice(&y[self.inv[old] * k..][..k])
+                    }),
                 }
             }
         }
@@ -654,10 +1182,54 @@ impl Preconditioner for Ic0 {
 
 #[cfg(test)]
 mod column_tests {
-    use super::{solve_any, solve_columns};
+    use super::*;
 
-    /// The fixed-width triangular solves give the bits of the general one for 1, 2 and 3
-    /// columns (a lower-triangular factor with a few entries per row, values of both signs).
+    /// The sweeps of the code before the fixed-width kernels and the parts, one column at a
+    /// time, the reference for the bits.
+    fn reference_solve(offsets: &[usize], cols: &[u32], vals: &[f64], z: &mut [f64], k: usize) {
+        let n = offsets.len() - 1;
+        for i in 0..n {
+            let (lo, hi) = (offsets[i], offsets[i + 1]);
+            for c in 0..k {
+                let mut s = z[i * k + c];
+                for p in lo..hi - 1 {
+                    s -= vals[p] * z[cols[p] as usize * k + c];
+                }
+                z[i * k + c] = s / vals[hi - 1];
+            }
+        }
+        for i in (0..n).rev() {
+            let (lo, hi) = (offsets[i], offsets[i + 1]);
+            for c in 0..k {
+                let zi = z[i * k + c] / vals[hi - 1];
+                z[i * k + c] = zi;
+                for p in lo..hi - 1 {
+                    z[cols[p] as usize * k + c] -= vals[p] * zi;
+                }
+            }
+        }
+    }
+
+    /// An [`Ic0`] in the natural order from a given factor.
+    fn from_factor(offsets: Vec<usize>, cols: Vec<u32>, vals: Vec<f64>) -> Ic0 {
+        Ic0 {
+            offsets,
+            cols,
+            vals,
+            perm: None,
+            inv: Vec::new(),
+            split: vec![0],
+            mid: Vec::new(),
+            par: Par::Seq,
+            shift: 0.0,
+            attempts: 1,
+            scratch: Mutex::new(Vec::new()),
+        }
+    }
+
+    /// The sweeps (1, 2 and 3 columns at once, any other count one column at a time, r read
+    /// in place of a copy) give the bits of the reference for 1 to 5 columns (a
+    /// lower-triangular factor with a few entries per row, values of both signs).
     #[test]
     fn fixed_width_solves_equal_the_general_one_bit_for_bit() {
         let n: usize = 50;
@@ -665,23 +1237,21 @@ mod column_tests {
         for i in 0..n {
             for j in [i.wrapping_sub(7), i.wrapping_sub(3), i.wrapping_sub(1)] {
                 if j < i {
-                    cols.push(j);
+                    cols.push(j as u32);
                     vals.push(0.1 + ((i * 31 + j * 17) % 13) as f64 / 20.0 - 0.3);
                 }
             }
-            cols.push(i);
+            cols.push(i as u32);
             vals.push(1.5 + (i % 5) as f64 * 0.1);
             offsets.push(cols.len());
         }
-        for k in 1..=3 {
-            let z0: Vec<f64> = (0..n * k).map(|q| ((q * 37) % 29) as f64 - 14.0).collect();
-            let (mut a, mut b) = (z0.clone(), z0);
-            solve_any(&offsets, &cols, &vals, &mut a, k);
-            match k {
-                1 => solve_columns::<1>(&offsets, &cols, &vals, &mut b),
-                2 => solve_columns::<2>(&offsets, &cols, &vals, &mut b),
-                _ => solve_columns::<3>(&offsets, &cols, &vals, &mut b),
-            }
+        let pc = from_factor(offsets.clone(), cols.clone(), vals.clone());
+        for k in 1..=5 {
+            let r: Vec<f64> = (0..n * k).map(|q| ((q * 37) % 29) as f64 - 14.0).collect();
+            let mut a = r.clone();
+            reference_solve(&offsets, &cols, &vals, &mut a, k);
+            let mut b = vec![0.0; n * k];
+            pc.apply(&r, &mut b, k);
             assert!(
                 a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
                 "k = {k}"

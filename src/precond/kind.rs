@@ -155,6 +155,7 @@ pub fn build(
             &Ic0Options {
                 ordering: settings.ic0_ordering,
                 shift_hint: settings.ic0_shift_hint,
+                par,
             },
         )?),
         PrecondKind::Ilu0 => Box::new(Ilu0::new(pmat)?),
