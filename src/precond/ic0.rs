@@ -2,6 +2,7 @@ use std::convert::Infallible;
 use std::ops::Range;
 use std::sync::Mutex;
 
+use rayon::prelude::*;
 use sprs::CsMat;
 
 use super::Preconditioner;
@@ -27,19 +28,28 @@ pub enum Ic0Ordering {
         /// Coupling in (0, 1] from which a row is eliminated first.
         threshold: f64,
     },
-    /// The rows split into `parts` parts (see [`Ic0Ordering::auto_parts`] for `parts: 0`),
-    /// chosen from the matrix alone; a row coupled to a row of a later part is a separator
-    /// row, the others are interior rows. The interiors come first, part by part, then the
-    /// separator, each group strong-first (as [`Ic0Ordering::StrongFirst`]) in the matrix's
-    /// order. Interiors of different parts are not coupled, so they factorise and solve in
-    /// parallel; only the separator is sequential. The parts depend on the matrix and
-    /// `parts` only, never on the number of threads, and so do the bits of the result.
+    /// For parallel factorisation and solves: the rows split into `parts` parts (see
+    /// [`Ic0Ordering::auto_parts`] for `parts: 0`), chosen from the matrix alone; a row
+    /// coupled to a row of a later part is a separator row, the others are interior rows.
+    /// Eliminated first the strong separator rows (coupling >= `threshold`, as in
+    /// [`Ic0Ordering::StrongFirst`]), then the interiors part by part (each strong-first),
+    /// then the other separator rows, each group in the matrix's order. Interiors of
+    /// different parts are not coupled, so they factorise and solve in parallel; only the
+    /// separator is sequential (12 % of the rows at N = 10^5 with 8 parts). The parts depend
+    /// on the matrix and `parts` only, never on the number of threads, and neither do the
+    /// bits of the result. The strong separator rows come first because the order of the
+    /// strong rows among themselves matters: on the moved lattice of docs/benchmarks.md
+    /// (N = 10^5, 8 parts) this order takes 14 CG iterations like strong-first, the whole
+    /// separator last 18, and the strong separator after the strong interiors fails without
+    /// a shift (33). See docs/solvers.md §5 for the measured iterations and times.
     ///
     /// The parts are contiguous index ranges when these leave at most a quarter of the rows
-    /// in the separator (particles in lattice or any spatially sorted order: slabs, which
-    /// wrap across a periodic box like any other coupling); otherwise, or for particles in
-    /// no spatial order, consecutive ranges of the reverse Cuthill-McKee order (breadth-first
-    /// shells of the matrix graph) if these give the smaller separator.
+    /// in the separator (particles in a spatially sorted order: slabs, which wrap across a
+    /// periodic box like any other coupling); otherwise (particles in another order, or
+    /// slabs too thin for the coupling range) consecutive ranges of a breadth-first order
+    /// of the matrix graph (shells about a row) if these give the smaller separator. No
+    /// positions are needed; with particles in random order and no graph locality the
+    /// separator would be most of the matrix, i.e. sequential strong-first again.
     Partitioned {
         /// Number of parts; 0 chooses it from the number of rows
         /// ([`Ic0Ordering::auto_parts`]).
@@ -78,8 +88,9 @@ pub struct Ic0Options {
     /// factorisation, [`Ic0::shift`]); `None` starts with no shift. Only where the search
     /// starts: for a given matrix the shift found is the same whatever the hint.
     pub shift_hint: Option<f64>,
-    /// How the parts of an [`Ic0Ordering::Partitioned`] order are factorised and solved
-    /// (the bits do not depend on it); other orders are sequential.
+    /// Where the parts of an [`Ic0Ordering::Partitioned`] order are factorised and solved,
+    /// and the ordering and pattern are built (the bits do not depend on it); the
+    /// factorisation and solves of the other orders are sequential.
     pub par: Par,
 }
 
@@ -115,7 +126,10 @@ impl Default for Ic0Options {
 /// 16). An application reads r through the permutation in its forward sweep (which gathers
 /// along the rows of L) and writes z through the inverse after its backward sweep (which
 /// scatters them), into and out of a scratch buffer held inside (sized at the first call
-/// for a column count, then reused: no allocation).
+/// for a column count, then reused: no allocation). On the moved 2D lattice of
+/// docs/benchmarks.md an application to two columns takes 5.0 ms at N = 10^5 (about 6 ms
+/// before these changes) and 72-82 ms at 10^6 (90 ms) on one thread;
+/// [`Ic0Ordering::Partitioned`] runs it on several (docs/solvers.md §5).
 #[derive(Debug)]
 pub struct Ic0 {
     /// L's rows: `offsets`, `cols`, `vals`, the diagonal last in each row.
@@ -151,6 +165,17 @@ impl Clone for Ic0 {
             attempts: self.attempts,
             scratch: Mutex::new(Vec::new()),
         }
+    }
+}
+
+/// Rows of the pattern built by one rayon task.
+const PATTERN_BLOCK: usize = 4096;
+
+/// `(0..n).map(f)`, on rayon for [`Par::Rayon`] (in order either way).
+fn map_rows<T: Send>(par: Par, n: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
+    match par {
+        Par::Seq => (0..n).map(f).collect(),
+        Par::Rayon => (0..n).into_par_iter().map(f).collect(),
     }
 }
 
@@ -382,7 +407,7 @@ impl Factoriser {
             Ic0Ordering::ReverseCuthillMcKee => Some(rcm(n, ip, ind)),
             Ic0Ordering::StrongFirst { threshold } => {
                 check_threshold(threshold)?;
-                Some(strong_first(n, ip, ind, val, threshold))
+                Some(strong_first(par, n, ip, ind, val, threshold))
             }
             Ic0Ordering::Partitioned { parts, threshold } => {
                 check_threshold(threshold)?;
@@ -391,36 +416,50 @@ impl Factoriser {
                 } else {
                     parts
                 };
-                let (order, bounds) = partitioned(n, ip, ind, val, parts, threshold);
+                let (order, bounds) = partitioned(par, n, ip, ind, val, parts, threshold);
                 split = bounds;
                 Some(order)
             }
         };
-        let lower = (ip[n] - ip[0] + n) / 2 + n;
+        // Row i of the factor is row perm[i] of A, its columns renumbered by the inverse.
+        let inv = perm.as_ref().map(|p| inverse(p));
+        let pattern = |b: usize| {
+            let rows = b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK);
+            let mut ends = Vec::with_capacity(rows.len());
+            let (mut cols, mut base) = (Vec::new(), Vec::new());
+            for i in rows {
+                let old = perm.as_ref().map_or(i, |p| p[i]);
+                let (lo, hi) = (ip[old] - ip[0], ip[old + 1] - ip[0]);
+                let mut d = 0.0;
+                let start = cols.len();
+                for q in lo..hi {
+                    let j = inv.as_ref().map_or(ind[q], |v| v[ind[q]]);
+                    if j < i {
+                        cols.push(j as u32);
+                        base.push(val[q]);
+                    } else if j == i {
+                        d = val[q];
+                    }
+                }
+                sort_segment(&mut cols[start..], &mut base[start..]);
+                cols.push(i as u32);
+                base.push(d);
+                ends.push(cols.len());
+            }
+            (ends, cols, base)
+        };
+        // Blocks of rows, in parallel, then joined in order.
+        let blocks = map_rows(par, n.div_ceil(PATTERN_BLOCK), pattern);
+        let lower = blocks.iter().map(|b| b.1.len()).sum();
         let mut offsets = Vec::with_capacity(n + 1);
         let mut cols: Vec<u32> = Vec::with_capacity(lower);
         let mut base = Vec::with_capacity(lower);
         offsets.push(0);
-        // Row i of the factor is row perm[i] of A, its columns renumbered by the inverse.
-        let inv = perm.as_ref().map(|p| inverse(p));
-        for i in 0..n {
-            let old = perm.as_ref().map_or(i, |p| p[i]);
-            let (lo, hi) = (ip[old] - ip[0], ip[old + 1] - ip[0]);
-            let mut d = 0.0;
-            let start = cols.len();
-            for q in lo..hi {
-                let j = inv.as_ref().map_or(ind[q], |v| v[ind[q]]);
-                if j < i {
-                    cols.push(j as u32);
-                    base.push(val[q]);
-                } else if j == i {
-                    d = val[q];
-                }
-            }
-            sort_segment(&mut cols[start..], &mut base[start..]);
-            cols.push(i as u32);
-            base.push(d);
-            offsets.push(cols.len());
+        for (ends, c, v) in blocks {
+            let at = cols.len();
+            offsets.extend(ends.iter().map(|e| at + e));
+            cols.extend_from_slice(&c);
+            base.extend_from_slice(&v);
         }
         let len = cols.len();
         let (a, b) = (split[0], split[split.len() - 1]);
@@ -776,31 +815,41 @@ fn factor_rows(
 }
 
 /// Whether each row's strongest normalised coupling reaches `threshold`.
-fn strong_rows(n: usize, ip: &[usize], ind: &[usize], val: &[f64], threshold: f64) -> Vec<bool> {
+fn strong_rows(
+    par: Par,
+    n: usize,
+    ip: &[usize],
+    ind: &[usize],
+    val: &[f64],
+    threshold: f64,
+) -> Vec<bool> {
     let o = ip[0];
-    let mut diag = vec![0.0; n];
-    for (i, d) in diag.iter_mut().enumerate() {
-        for q in ip[i] - o..ip[i + 1] - o {
-            if ind[q] == i {
-                *d = val[q];
-            }
-        }
-    }
+    let diag = map_rows(par, n, |i| {
+        (ip[i] - o..ip[i + 1] - o)
+            .rev()
+            .find(|&q| ind[q] == i)
+            .map_or(0.0, |q| val[q])
+    });
     // a_ij >= t sqrt(a_ii a_jj)  <=>  a_ij^2 >= t^2 a_ii a_jj (a_ij > 0): no square roots.
     let t2 = threshold * threshold;
-    (0..n)
-        .map(|i| {
-            (ip[i] - o..ip[i + 1] - o).any(|q| {
-                let j = ind[q];
-                j != i && val[q] > 0.0 && val[q] * val[q] >= t2 * diag[i] * diag[j]
-            })
+    map_rows(par, n, |i| {
+        (ip[i] - o..ip[i + 1] - o).any(|q| {
+            let j = ind[q];
+            j != i && val[q] > 0.0 && val[q] * val[q] >= t2 * diag[i] * diag[j]
         })
-        .collect()
+    })
 }
 
 /// The rows with a normalised coupling >= `threshold` first, each group in the natural order.
-fn strong_first(n: usize, ip: &[usize], ind: &[usize], val: &[f64], threshold: f64) -> Vec<usize> {
-    let strong = strong_rows(n, ip, ind, val, threshold);
+fn strong_first(
+    par: Par,
+    n: usize,
+    ip: &[usize],
+    ind: &[usize],
+    val: &[f64],
+    threshold: f64,
+) -> Vec<usize> {
+    let strong = strong_rows(par, n, ip, ind, val, threshold);
     let mut order: Vec<usize> = (0..n).filter(|&i| strong[i]).collect();
     order.extend((0..n).filter(|&i| !strong[i]));
     order
@@ -809,15 +858,13 @@ fn strong_first(n: usize, ip: &[usize], ind: &[usize], val: &[f64], threshold: f
 /// Separator rows of the parts `part`: those coupled to a row of a later part. Interiors of
 /// different parts are then never coupled (of two coupled rows the one in the earlier part
 /// is a separator row), and each boundary between two parts costs one side only.
-fn separator(n: usize, ip: &[usize], ind: &[usize], part: &[u32]) -> Vec<bool> {
+fn separator(par: Par, n: usize, ip: &[usize], ind: &[usize], part: &[u32]) -> Vec<bool> {
     let o = ip[0];
-    (0..n)
-        .map(|i| {
-            ind[ip[i] - o..ip[i + 1] - o]
-                .iter()
-                .any(|&j| part[j] > part[i])
-        })
-        .collect()
+    map_rows(par, n, |i| {
+        ind[ip[i] - o..ip[i + 1] - o]
+            .iter()
+            .any(|&j| part[j] > part[i])
+    })
 }
 
 /// The order of [`Ic0Ordering::Partitioned`] (new index -> old) and its boundaries
@@ -829,6 +876,7 @@ fn separator(n: usize, ip: &[usize], ind: &[usize], part: &[u32]) -> Vec<bool> {
 /// strong-first takes 14, the whole separator last 18, and the strong separator rows after
 /// the strong interior rows need a shift (33).
 fn partitioned(
+    par: Par,
     n: usize,
     ip: &[usize],
     ind: &[usize],
@@ -840,7 +888,7 @@ fn partitioned(
     let count = |s: &[bool]| s.iter().filter(|&&b| b).count();
     // Index ranges: slabs for particles in lattice (or any spatially sorted) order.
     let mut part: Vec<u32> = (0..n).map(|i| (i * parts / n) as u32).collect();
-    let mut sep = separator(n, ip, ind, &part);
+    let mut sep = separator(par, n, ip, ind, &part);
     if count(&sep) * 4 > n {
         // Ranges of a breadth-first order: shells of the graph, whatever the row order (on a
         // periodic lattice, rings about a row).
@@ -848,13 +896,13 @@ fn partitioned(
         for (k, &i) in bfs_order(n, ip, ind).iter().enumerate() {
             shells[i] = (k * parts / n) as u32;
         }
-        let shell_sep = separator(n, ip, ind, &shells);
+        let shell_sep = separator(par, n, ip, ind, &shells);
         if count(&shell_sep) < count(&sep) {
             part = shells;
             sep = shell_sep;
         }
     }
-    let strong = strong_rows(n, ip, ind, val, threshold);
+    let strong = strong_rows(par, n, ip, ind, val, threshold);
     let mut order: Vec<usize> = (0..n).filter(|&i| sep[i] && strong[i]).collect();
     let mut bounds = vec![order.len(); parts + 1];
     for i in (0..n).filter(|&i| !sep[i]) {
@@ -872,11 +920,8 @@ fn partitioned(
             next[p] += 1;
         }
     }
-    let mut k = bounds[parts];
-    for i in (0..n).filter(|&i| sep[i] && !strong[i]) {
-        order[k] = i;
-        k += 1;
-    }
+    order.truncate(bounds[parts]);
+    order.extend((0..n).filter(|&i| sep[i] && !strong[i]));
     (order, bounds)
 }
 
@@ -1041,9 +1086,8 @@ fn forward<const K: usize>(
 /// final, y_i / L_ii, row i of L is scattered into the y_j (j < i) it couples to. `y`
 /// starts at row `first`: a separator sweep (`first` = 0) scatters into every part, a part's
 /// only into its own rows. Faster than gathering from a stored L^T (5.3 against 6.7 ms
-/// forward and backward at N = 10^5, two columns; the gather's one accumulator a row is a
-/// chain of dependent subtractions), and the order of the subtractions into each y_j is
-/// the same (decreasing i) either way.
+/// forward and backward at N = 10^5, two columns, measured), and the order of the
+/// subtractions into each y_j is the same (decreasing i) either way.
 #[inline(always)]
 fn backward<const K: usize>(
     l: &Lower,

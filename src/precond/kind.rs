@@ -104,7 +104,7 @@ pub struct PrecondSettings {
     /// every neighbour (fewer iterations, 19 at both N, but blocks about twice as large).
     pub block_overlap_coupling: f64,
     /// Elimination order of IC(0) (default [`Ic0Ordering::DEFAULT`]: strongly coupled rows
-    /// first).
+    /// first; [`Ic0Ordering::Partitioned`] factorises and solves in parallel).
     pub ic0_ordering: Ic0Ordering,
     /// Where IC(0)'s shift search starts, e.g. the [`Ic0::shift`] of the previous step's
     /// preconditioner (`None`: no shift first). Saves factorisations, same result.
