@@ -104,7 +104,7 @@ pub struct PrecondSettings {
     /// every neighbour (fewer iterations, 19 at both N, but blocks about twice as large).
     pub block_overlap_coupling: f64,
     /// Elimination order of IC(0) (default [`Ic0Ordering::DEFAULT`]: strongly coupled rows
-    /// first).
+    /// first; [`Ic0Ordering::Partitioned`] factorises and solves in parallel).
     pub ic0_ordering: Ic0Ordering,
     /// Where IC(0)'s shift search starts, e.g. the [`Ic0::shift`] of the previous step's
     /// preconditioner (`None`: no shift first). Saves factorisations, same result.
@@ -155,6 +155,7 @@ pub fn build(
             &Ic0Options {
                 ordering: settings.ic0_ordering,
                 shift_hint: settings.ic0_shift_hint,
+                par,
             },
         )?),
         PrecondKind::Ilu0 => Box::new(Ilu0::new(pmat)?),
