@@ -1,22 +1,324 @@
+use rayon::prelude::*;
+
 use super::pair::{dispatch, Shape, Visit};
 use super::{check_shapes, Form, LinearOperator};
 use crate::configuration::Configuration;
-use crate::neighbours::NeighbourSearch;
-use crate::par::for_each_row;
+use crate::geometry::Domain;
+use crate::par::Par;
+use std::sync::Mutex;
 
-/// Matrix-free: every application queries the kd-tree for each particle and evaluates the
-/// kernel. Memory O(N) beyond the tree; the slowest strategy, the one that scales to any N.
-/// (Candidates beyond the support get weight zero from the kernel itself.)
+/// Matrix-free: every application queries the kd-tree and evaluates the kernel; nothing
+/// about the pairs is kept between applications.
+///
+/// The queries are amortised over groups: [`OnTheFly::new`] bins the particles into the
+/// cells of a coarse grid over the box (about [`GROUP_TARGET`] particles each). An
+/// application makes one kd-tree cube query per group (half side: the group's half extent
+/// plus the support), bins the candidates (positions from the tree, m_j x_j) on a small
+/// local grid in per-thread scratch, and evaluates each member's row over the local cells its
+/// support can reach: with one h and up to three columns, four candidates at a time (the
+/// squared distance as [`Domain::distance_sq`] computes it, the kernel's batched shape, four
+/// partial sums), in the AVX2 build when the CPU has it; otherwise pair by pair. Candidates
+/// beyond the support get weight exactly zero from the kernel itself.
+///
+/// Memory beyond the tree, per particle: the groups (a u32 index, the position and the row
+/// scale in group order: 12 + 8 D bytes) and m_j x_j kept for reuse between applications
+/// (8 ncols bytes); per group 16 D + 4 bytes; the scratch, a few hundred candidates per
+/// thread. Each row is summed in an order fixed by its group alone, so the results are
+/// bit-identical on any thread count and in either build.
 #[derive(Debug)]
 pub struct OnTheFly<'a, const D: usize> {
     config: &'a Configuration<D>,
-    form: Form,
+    groups: Groups<D>,
+    /// m_j x_j of the last application, kept for its allocation.
+    mx: Mutex<Vec<f64>>,
+    /// Scratch of finished tasks, handed to the next ones.
+    pool: Mutex<Vec<Scratch<D>>>,
+}
+
+/// Particles per group aimed at: larger groups make fewer queries, each returning more
+/// candidates that only some members reach (measured best at about 128 in 2D).
+pub const GROUP_TARGET: usize = 128;
+
+/// Local grid cells per support radius along each axis: finer cells trim the candidates a
+/// row scans but split them into more, shorter runs, each read in whole chunks of four.
+const CELLS_PER_SUPPORT: f64 = 3.0;
+
+/// The most local grid cells of one group.
+const MAX_LOCAL_CELLS: usize = 1024;
+
+/// Groups of particles, each a cell of a coarse grid over the box: `members[offsets[g]..
+/// offsets[g + 1]]` (increasing indices; every particle in exactly one group), and the
+/// centre and half extents of the members' bounding box.
+#[derive(Debug, Clone)]
+struct Groups<const D: usize> {
+    offsets: Vec<u32>,
+    members: Vec<u32>,
+    /// The members' positions and row scales in the same order, read in turn by the rows
+    /// instead of from across the particle arrays.
+    member_pos: Vec<[f64; D]>,
+    member_scale: Vec<f64>,
+    centre: Vec<[f64; D]>,
+    half: Vec<[f64; D]>,
 }
 
 impl<'a, const D: usize> OnTheFly<'a, D> {
-    /// The operator of `config` in `form`.
+    /// The operator of `config` in `form` (bins the particles into groups: O(N)).
     pub fn new(config: &'a Configuration<D>, form: Form) -> Self {
-        OnTheFly { config, form }
+        OnTheFly {
+            config,
+            groups: Groups::new(config, form),
+            mx: Mutex::new(Vec::new()),
+            pool: Mutex::new(Vec::new()),
+        }
+    }
+}
+
+/// The support radius of the widest particle: every interacting pair is closer.
+fn support_radius<const D: usize>(c: &Configuration<D>) -> f64 {
+    c.kernel().support_over_h() * c.particles().h_max()
+}
+
+impl<const D: usize> Groups<D> {
+    fn new(c: &Configuration<D>, form: Form) -> Self {
+        let pos = c.particles().positions();
+        let n = pos.len();
+        let domain = c.domain();
+        let radius = support_radius(c);
+        // The grid spans [0, L) on periodic axes, the particles' extent on open ones.
+        let mut lo = [0.0; D];
+        let mut ext = *domain.lengths();
+        for k in 0..D {
+            if !domain.periodic()[k] {
+                let (a, b) = pos
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p[k]), b.max(p[k])));
+                lo[k] = a;
+                ext[k] = b - a;
+            }
+        }
+        let cells_wanted = (n as f64 / GROUP_TARGET as f64).max(1.0);
+        // The cell side from the axes the particles spread along (all on a line or a
+        // plane: a grid over that line or plane).
+        let spread: Vec<f64> = ext.iter().copied().filter(|&e| e > 0.0).collect();
+        let mut side = if spread.is_empty() {
+            f64::INFINITY
+        } else {
+            let vol: f64 = spread.iter().product();
+            (vol / cells_wanted).powf(1.0 / spread.len() as f64)
+        };
+        // A group's query cube (half side: half a cell plus the support) must stay below
+        // half of every periodic axis, or it would meet its own image.
+        for k in 0..D {
+            if domain.periodic()[k] {
+                side = side.min(2.0 * (0.45 * domain.lengths()[k] - radius));
+            }
+        }
+        let dims: Option<[usize; D]> = (side > 0.0 && side.is_finite()).then(|| {
+            std::array::from_fn(|k| ((ext[k] / side).ceil().max(1.0)).min(4.0 * n as f64) as usize)
+        });
+        let dims = dims.filter(|d| {
+            d.iter()
+                .try_fold(1usize, |a, &b| a.checked_mul(b))
+                .is_some_and(|t| t <= 4 * n.max(1))
+        });
+        let Some(dims) = dims else {
+            return Self::singletons(c, form);
+        };
+        let cell_of = |p: &[f64; D]| {
+            let mut cell = 0usize;
+            for k in (0..D).rev() {
+                let f = ((p[k] - lo[k]) / side).max(0.0) as usize;
+                cell = cell * dims[k] + f.min(dims[k] - 1);
+            }
+            cell
+        };
+        // Counting sort by cell: members in increasing index order within a cell.
+        let ncells: usize = dims.iter().product();
+        let cells: Vec<u32> = pos.iter().map(|p| cell_of(p) as u32).collect();
+        let mut start = vec![0u32; ncells + 1];
+        for &cell in &cells {
+            start[cell as usize + 1] += 1;
+        }
+        for k in 0..ncells {
+            start[k + 1] += start[k];
+        }
+        let mut members = vec![0u32; n];
+        let mut next = start.clone();
+        for (i, &cell) in cells.iter().enumerate() {
+            members[next[cell as usize] as usize] = i as u32;
+            next[cell as usize] += 1;
+        }
+        let mut offsets: Vec<u32> = start;
+        offsets.dedup();
+        Self::with_bounds(c, form, offsets, members)
+    }
+
+    /// Every particle its own group (when no coarser grid fits the box).
+    fn singletons(c: &Configuration<D>, form: Form) -> Self {
+        let n = c.len() as u32;
+        Self::with_bounds(c, form, (0..=n).collect(), (0..n).collect())
+    }
+
+    fn with_bounds(c: &Configuration<D>, form: Form, offsets: Vec<u32>, members: Vec<u32>) -> Self {
+        let pos = c.particles().positions();
+        let (m, rho) = (c.particles().masses(), c.density());
+        let member_pos = members.iter().map(|&i| pos[i as usize]).collect();
+        let member_scale = members
+            .iter()
+            .map(|&i| form.row_scale(m[i as usize], rho[i as usize]))
+            .collect();
+        let (centre, half) = offsets
+            .windows(2)
+            .map(|w| {
+                let mut lo = [f64::MAX; D];
+                let mut hi = [f64::MIN; D];
+                for &i in &members[w[0] as usize..w[1] as usize] {
+                    for k in 0..D {
+                        lo[k] = lo[k].min(pos[i as usize][k]);
+                        hi[k] = hi[k].max(pos[i as usize][k]);
+                    }
+                }
+                // The midpoint lies between lo and hi (inside the box); the half extent
+                // reaches both ends up to round-off, which the slack of the apply covers.
+                let c: [f64; D] = std::array::from_fn(|k| lo[k] + 0.5 * (hi[k] - lo[k]));
+                let h: [f64; D] = std::array::from_fn(|k| (hi[k] - c[k]).max(c[k] - lo[k]));
+                (c, h)
+            })
+            .unzip();
+        Groups {
+            offsets,
+            members,
+            member_pos,
+            member_scale,
+            centre,
+            half,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.centre.len()
+    }
+
+    fn members(&self, g: usize) -> &[u32] {
+        &self.members[self.offsets[g] as usize..self.offsets[g + 1] as usize]
+    }
+}
+
+/// Groups handed to one rayon task (about 512 rows).
+const GROUPS_PER_TASK: usize = crate::par::ROW_CHUNK / GROUP_TARGET;
+
+/// Per-thread scratch for one group.
+#[derive(Debug)]
+struct Scratch<const D: usize> {
+    /// The candidates as the query gives them (index and position), then those kept, and
+    /// their local cells.
+    found: Vec<u32>,
+    found_pos: Vec<[f64; D]>,
+    cell: Vec<u32>,
+    /// `start[c]..start[c + 1]`: the binned candidates of local cell c.
+    start: Vec<u32>,
+    /// The binned candidates' particle indices.
+    index: Vec<u32>,
+    /// The binned candidates, one array after the other (each `kept + PAD` long): the D
+    /// coordinates, then m_j x_jc for each of the K columns (batched path only).
+    soa: Vec<f64>,
+}
+
+impl<const D: usize> Default for Scratch<D> {
+    fn default() -> Self {
+        Scratch {
+            found: Vec::new(),
+            found_pos: Vec::new(),
+            cell: Vec::new(),
+            start: Vec::new(),
+            index: Vec::new(),
+            soa: Vec::new(),
+        }
+    }
+}
+
+/// Scratch taken from an operator's pool, given back when dropped (so that applications
+/// reuse their buffers instead of allocating them anew).
+struct Pooled<'p, const D: usize> {
+    scratch: Scratch<D>,
+    pool: &'p Mutex<Vec<Scratch<D>>>,
+}
+
+impl<'p, const D: usize> Pooled<'p, D> {
+    fn take(pool: &'p Mutex<Vec<Scratch<D>>>) -> Self {
+        let scratch = pool
+            .try_lock()
+            .ok()
+            .and_then(|mut p| p.pop())
+            .unwrap_or_default();
+        Pooled { scratch, pool }
+    }
+}
+
+impl<const D: usize> Drop for Pooled<'_, D> {
+    fn drop(&mut self) {
+        if let Ok(mut p) = self.pool.lock() {
+            p.push(std::mem::take(&mut self.scratch));
+        }
+    }
+}
+
+/// Lanes of the batched row loop: candidates evaluated together (one AVX2 register; eight
+/// were slower, as runs are short).
+const CHUNK: usize = 4;
+
+/// `LANES[v]`: all-ones bit masks for the first v lanes of a chunk, zero for the others.
+const LANES: [[u64; CHUNK]; CHUNK + 1] = {
+    let mut t = [[0u64; CHUNK]; CHUNK + 1];
+    let mut v = 0;
+    while v <= CHUNK {
+        let mut l = 0;
+        while l < v {
+            t[v][l] = u64::MAX;
+            l += 1;
+        }
+        v += 1;
+    }
+    t
+};
+
+/// The lanes summed pairwise, ((a0 + a1) + (a2 + a3)) + ..., a fixed order.
+#[inline(always)]
+fn pairwise(a: &[f64]) -> f64 {
+    if a.len() == 1 {
+        a[0]
+    } else {
+        let (l, r) = a.split_at(a.len() / 2);
+        pairwise(l) + pairwise(r)
+    }
+}
+
+/// Padding after each scratch array, so that a run is read in whole chunks (the lanes past
+/// a run's end get weight zero).
+const PAD: usize = CHUNK;
+
+/// The rows of `y`, written by group from several threads.
+#[derive(Clone, Copy)]
+struct Rows<'y> {
+    ptr: *mut f64,
+    len: usize,
+    rows: std::marker::PhantomData<&'y mut [f64]>,
+}
+
+// SAFETY: the groups partition the rows (each particle in exactly one group, see
+// `Groups`), and each group is processed by one task, so no row is written twice.
+unsafe impl Send for Rows<'_> {}
+unsafe impl Sync for Rows<'_> {}
+
+impl<'y> Rows<'y> {
+    /// Row `i` (`k` entries).
+    ///
+    /// # Safety
+    /// No other reference to row `i` may be alive.
+    #[inline(always)]
+    unsafe fn row(self, i: usize, k: usize) -> &'y mut [f64] {
+        assert!((i + 1) * k <= self.len);
+        std::slice::from_raw_parts_mut(self.ptr.add(i * k), k)
     }
 }
 
@@ -25,31 +327,333 @@ struct Apply<'a, 'c, const D: usize> {
     x: &'a [f64],
     y: &'a mut [f64],
     ncols: usize,
+    /// Whether the AVX2 build may run (see [`crate::simd`]).
+    wide: bool,
 }
 
 impl<const D: usize> Visit for Apply<'_, '_, D> {
     type Out = ();
     fn visit<S: Shape>(self, s: S) {
-        let c = self.op.config;
-        let (x, k) = (self.x, self.ncols);
-        let pos = c.particles().positions();
-        let m = c.particles().masses();
-        let f = c.pair_factors();
-        let domain = c.domain();
-        let radius = c.kernel().support_over_h() * c.particles().h_max();
-        let rho = c.density();
-        let form = self.op.form;
-        for_each_row(c.par(), self.y, k, |i, yi| {
-            yi.fill(0.0);
-            let xi = pos[i];
-            c.search().for_each_candidate(&xi, radius, &mut |j| {
-                let j = j as usize;
-                let w = m[j] * f.weight(s, i, j, domain.distance_sq(&xi, &pos[j]));
-                super::axpy_row(yi, w, &x[j * k..(j + 1) * k]);
+        let (op, x, k, wide) = (self.op, self.x, self.ncols, self.wide);
+        let rows = Rows {
+            ptr: self.y.as_mut_ptr(),
+            len: self.y.len(),
+            rows: std::marker::PhantomData,
+        };
+        let c = op.config;
+        // m_j x_j once per application (the batched path's input), so that a candidate
+        // costs one gather, not two; in the buffer of the last application when it is free.
+        let mut mx_store = op
+            .mx
+            .try_lock()
+            .map(|mut v| std::mem::take(&mut *v))
+            .unwrap_or_default();
+        mx_store.clear();
+        if c.pair_factors().uniform.is_some() && (1..=3).contains(&k) {
+            mx_store.resize(x.len(), 0.0);
+            let m = c.particles().masses();
+            crate::par::for_each_row(c.par(), &mut mx_store, k, |i, out| {
+                for (o, &v) in out.iter_mut().zip(&x[i * k..(i + 1) * k]) {
+                    *o = m[i] * v;
+                }
             });
-            let sc = form.row_scale(m[i], rho[i]);
-            yi.iter_mut().for_each(|v| *v *= sc);
+        }
+        let mx = &mx_store[..];
+        let ngroups = op.groups.len();
+        let tasks = ngroups.div_ceil(GROUPS_PER_TASK);
+        let task = |scratch: &mut Pooled<'_, D>, t: usize| {
+            let scratch = &mut scratch.scratch;
+            let groups = t * GROUPS_PER_TASK..((t + 1) * GROUPS_PER_TASK).min(ngroups);
+            for g in groups {
+                match k {
+                    1 => group_rows::<S, D, 1>(wide, s, op, x, mx, rows, g, 1, scratch),
+                    2 => group_rows::<S, D, 2>(wide, s, op, x, mx, rows, g, 2, scratch),
+                    3 => group_rows::<S, D, 3>(wide, s, op, x, mx, rows, g, 3, scratch),
+                    k => group_rows::<S, D, 0>(wide, s, op, x, mx, rows, g, k, scratch),
+                }
+            }
+        };
+        let init = || Pooled::take(&op.pool);
+        match op.config.par() {
+            Par::Seq => {
+                let mut scratch = init();
+                (0..tasks).for_each(|t| task(&mut scratch, t));
+            }
+            Par::Rayon => (0..tasks).into_par_iter().for_each_init(init, task),
+        }
+        if let Ok(mut v) = op.mx.try_lock() {
+            *v = mx_store;
+        }
+    }
+}
+
+crate::simd::multiversion! {
+    /// One group's rows, on the widest instruction set the CPU has.
+    fn group_rows / group_rows_wide = group_body<S: Shape; const D: usize, const K: usize>(
+        s: S,
+        op: &OnTheFly<'_, D>,
+        x: &[f64],
+        mx: &[f64],
+        rows: Rows<'_>,
+        g: usize,
+        k: usize,
+        scratch: &mut Scratch<D>,
+    )
+}
+
+/// The minimum-image displacement of `p` from `c` on each axis.
+#[inline(always)]
+fn displacement<const D: usize>(domain: &Domain<D>, p: &[f64; D], c: &[f64; D]) -> [f64; D] {
+    domain.min_image(p, c)
+}
+
+/// Calls `f(first, end)` for the runs of binned candidates in the window `lo..=hi` of local
+/// cells: one run per window cell of the leading D - 1 axes, as cells along the last axis
+/// are adjacent in the binning. Runs come in a fixed order (leading axes row-major).
+#[inline(always)]
+fn for_each_run<const D: usize>(
+    dims: &[usize; D],
+    lo: &[usize; D],
+    hi: &[usize; D],
+    start: &[u32],
+    mut f: impl FnMut(usize, usize),
+) {
+    let mut at = *lo;
+    loop {
+        let mut lead = 0;
+        for a in 0..D - 1 {
+            lead = lead * dims[a] + at[a];
+        }
+        let base = lead * dims[D - 1];
+        f(
+            start[base + lo[D - 1]] as usize,
+            start[base + hi[D - 1] + 1] as usize,
+        );
+        // The next window cell of the leading axes, the last of them fastest.
+        let mut a = D - 1;
+        loop {
+            if a == 0 {
+                return;
+            }
+            a -= 1;
+            if at[a] < hi[a] {
+                at[a] += 1;
+                break;
+            }
+            at[a] = lo[a];
+        }
+    }
+}
+
+/// Asks for the cache line of `v[at]` (a hint: nothing happens where `at` is out of range or
+/// the target has no prefetch), so that the gathers after the query find it.
+#[inline(always)]
+fn prefetch(v: &[f64], at: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if at < v.len() {
+        // SAFETY: SSE is part of x86-64; a prefetch reads nothing and cannot fault, and the
+        // address is inside `v`.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                v.as_ptr().add(at) as *const i8,
+            )
+        }
+    }
+}
+
+/// Rounds to the nearest integer as [`Domain::min_image`] does (the 1.5 * 2^52 trick).
+#[inline(always)]
+fn round_fast(x: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    (x + SHIFT) - SHIFT
+}
+
+/// Group `g`'s rows: one kd-tree query, the candidates binned on a local grid, then each
+/// member's row over the local cells within its support. With one h and `K` > 0 (the column
+/// count fixed at compile time), the batched path: each run of the row in chunks of four,
+/// q^2 (the same operations as [`Domain::distance_sq`]), the kernel and the weighted sum in
+/// registers, with four partial sums; otherwise pair by pair.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn group_body<const WIDE: bool, S: Shape, const D: usize, const K: usize>(
+    s: S,
+    op: &OnTheFly<'_, D>,
+    x: &[f64],
+    mx: &[f64],
+    rows: Rows<'_>,
+    g: usize,
+    k: usize,
+    sc: &mut Scratch<D>,
+) {
+    let c = op.config;
+    let pos = c.particles().positions();
+    let m = c.particles().masses();
+    let f = c.pair_factors();
+    let domain = c.domain();
+    let groups = &op.groups;
+    let (centre, half) = (groups.centre[g], groups.half[g]);
+    let radius = support_radius(c);
+    // Slack for the round-off of displacements measured from the centre instead of between
+    // the pair: relative to the radius, and absolute at the coordinates' scale.
+    let scale = (0..D).fold(0.0f64, |a, k| {
+        a.max(domain.lengths()[k]).max(centre[k].abs())
+    });
+    let reach = radius * (1.0 + 1e-9) + 64.0 * f64::EPSILON * scale;
+    let half_side = half.iter().fold(0.0f64, |a, &b| a.max(b)) + reach;
+
+    // The query: every particle within `reach` of a member is a candidate.
+    sc.found.clear();
+    sc.found_pos.clear();
+    c.search()
+        .for_each_candidate_in_cube(&centre, half_side, |j, p| {
+            sc.found.push(j);
+            sc.found_pos.push(*p);
+            prefetch(mx, j as usize * K);
         });
+    // The local grid: cells of `edge` on every axis, from -(half + reach) up; candidates
+    // outside the group's box widened by the reach are dropped.
+    let off: [f64; D] = std::array::from_fn(|a| half[a] + reach);
+    // At most MAX_LOCAL_CELLS cells (a group much wider than the support gets coarser
+    // cells rather than a counting array it would clear for every query).
+    let widest = off.iter().fold(0.0f64, |a, &b| a.max(b));
+    let per_axis = (MAX_LOCAL_CELLS as f64).powf(1.0 / D as f64).floor();
+    let edge = (radius / CELLS_PER_SUPPORT).max(2.0 * widest / (per_axis - 1.0));
+    let inv_edge = 1.0 / edge;
+    let dims: [usize; D] = std::array::from_fn(|a| (2.0 * off[a] * inv_edge) as usize + 1);
+    let cell_1d = |a: usize, d: f64| -> usize {
+        // Monotone in d (a float sum and product by a positive constant are), and clamped.
+        (((d + off[a]) * inv_edge).max(0.0) as usize).min(dims[a] - 1)
+    };
+    let ncells: usize = dims.iter().product();
+    sc.start.clear();
+    sc.start.resize(ncells + 1, 0);
+    sc.cell.clear();
+    let mut kept = 0;
+    for idx in 0..sc.found.len() {
+        let p = sc.found_pos[idx];
+        let d = displacement(domain, &p, &centre);
+        if (0..D).all(|a| d[a].abs() <= off[a]) {
+            let mut cell = 0;
+            for a in 0..D {
+                cell = cell * dims[a] + cell_1d(a, d[a]);
+            }
+            sc.found[kept] = sc.found[idx];
+            sc.found_pos[kept] = p;
+            sc.cell.push(cell as u32);
+            sc.start[cell + 1] += 1;
+            kept += 1;
+        }
+    }
+    for cell in 0..ncells {
+        sc.start[cell + 1] += sc.start[cell];
+    }
+    let batched = f.uniform.is_some() && K > 0;
+    // Binned copies (stable: query order within a cell), so that a row's data lie in a few
+    // contiguous runs of scratch instead of across the particle arrays.
+    let stride = kept + PAD;
+    sc.index.resize(kept, 0);
+    if batched {
+        sc.soa.resize((D + K) * stride, 0.0);
+        for a in 0..D + K {
+            sc.soa[a * stride + kept..(a + 1) * stride].fill(0.0);
+        }
+    }
+    for b in 0..kept {
+        let (j, cell) = (sc.found[b] as usize, sc.cell[b] as usize);
+        let slot = sc.start[cell] as usize;
+        sc.start[cell] += 1;
+        sc.index[slot] = j as u32;
+        if batched {
+            let p = sc.found_pos[b];
+            for a in 0..D {
+                sc.soa[a * stride + slot] = p[a];
+            }
+            for col in 0..K {
+                sc.soa[(D + col) * stride + slot] = mx[j * K + col];
+            }
+        }
+    }
+    // The ends back into starts.
+    for cell in (0..ncells).rev() {
+        sc.start[cell + 1] = sc.start[cell];
+    }
+    sc.start[0] = 0;
+    let (lengths, inv) = domain.image_factors();
+    let (lengths, inv) = (*lengths, *inv);
+
+    let first = groups.offsets[g] as usize;
+    for (r, &i) in groups.members(g).iter().enumerate() {
+        let i = i as usize;
+        let xi = groups.member_pos[first + r];
+        let d = displacement(domain, &xi, &centre);
+        let lo: [usize; D] = std::array::from_fn(|a| cell_1d(a, d[a] - reach));
+        let hi: [usize; D] = std::array::from_fn(|a| cell_1d(a, d[a] + reach));
+        let sci = groups.member_scale[first + r];
+        // SAFETY: row i belongs to this group only (see `Rows`).
+        let yi = unsafe { rows.row(i, k) };
+        match f.uniform {
+            Some((norm, ih2)) if K > 0 => {
+                let soa = &sc.soa;
+                let mut acc = [[0.0f64; CHUNK]; K];
+                for_each_run(&dims, &lo, &hi, &sc.start, |first, end| {
+                    let whole = (end - first).div_ceil(CHUNK) * CHUNK;
+                    let xs: [&[f64]; D] =
+                        std::array::from_fn(|a| &soa[a * stride + first..][..whole]);
+                    let ms: [&[f64]; K] =
+                        std::array::from_fn(|col| &soa[(D + col) * stride + first..][..whole]);
+                    for t in 0..whole / CHUNK {
+                        let o = t * CHUNK;
+                        let mut w = [0.0f64; CHUNK];
+                        for a in 0..D {
+                            let xj: &[f64; CHUNK] =
+                                xs[a][o..o + CHUNK].try_into().expect("a chunk");
+                            for l in 0..CHUNK {
+                                let t = xi[a] - xj[l];
+                                let t = t - lengths[a] * round_fast(t * inv[a]);
+                                w[l] = if a == 0 { t * t } else { w[l] + t * t };
+                            }
+                        }
+                        for v in &mut w {
+                            *v *= ih2;
+                        }
+                        #[cfg(target_arch = "x86_64")]
+                        if WIDE {
+                            // SAFETY: WIDE is true only in the AVX2 build, chosen at run time.
+                            unsafe { s.w_batch_wide(&mut w) }
+                        } else {
+                            s.w_batch(&mut w)
+                        }
+                        #[cfg(not(target_arch = "x86_64"))]
+                        s.w_batch(&mut w);
+                        // Lanes past the run's end hold other cells' candidates: weight 0.
+                        let keep = &LANES[(end - first - o).min(CHUNK)];
+                        for (v, &bits) in w.iter_mut().zip(keep) {
+                            *v = f64::from_bits(v.to_bits() & bits);
+                        }
+                        for (acc, m) in acc.iter_mut().zip(&ms) {
+                            let xb: &[f64; CHUNK] = m[o..o + CHUNK].try_into().expect("a chunk");
+                            for l in 0..CHUNK {
+                                acc[l] += w[l] * xb[l];
+                            }
+                        }
+                    }
+                });
+                for (o, a) in yi.iter_mut().zip(acc) {
+                    *o = sci * norm * pairwise(&a);
+                }
+            }
+            _ => {
+                yi.fill(0.0);
+                for_each_run(&dims, &lo, &hi, &sc.start, |first, end| {
+                    for &j in &sc.index[first..end] {
+                        let j = j as usize;
+                        let w = m[j] * f.weight(s, i, j, domain.distance_sq(&xi, &pos[j]));
+                        super::axpy_row(yi, w, &x[j * k..(j + 1) * k]);
+                    }
+                });
+                yi.iter_mut().for_each(|v| *v *= sci);
+            }
+        }
     }
 }
 
@@ -59,7 +663,17 @@ impl<const D: usize> LinearOperator for OnTheFly<'_, D> {
     }
 
     fn apply(&self, x: &[f64], y: &mut [f64], ncols: usize) {
+        self.apply_on(x, y, ncols, crate::simd::wide());
+    }
+}
+
+impl<const D: usize> OnTheFly<'_, D> {
+    /// [`LinearOperator::apply`], with the AVX2 build allowed or not.
+    fn apply_on(&self, x: &[f64], y: &mut [f64], ncols: usize, wide: bool) {
         check_shapes(self.config.len(), x, y, ncols);
+        if ncols == 0 {
+            return;
+        }
         dispatch(
             self.config.kernel(),
             Apply {
@@ -67,7 +681,210 @@ impl<const D: usize> LinearOperator for OnTheFly<'_, D> {
                 x,
                 y,
                 ncols,
+                wide,
             },
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::operator::ReferenceOperator;
+    use crate::prelude::*;
+    use crate::problems::{arrange, shear_map, Arrangement};
+
+    /// A deterministic input block with entries of both signs.
+    fn block(n: usize, k: usize) -> Vec<f64> {
+        (0..n * k)
+            .map(|i| (((i * 37) % 101) as f64 - 50.0) / 17.0)
+            .collect()
+    }
+
+    fn apply(op: &dyn LinearOperator, x: &[f64], k: usize) -> Vec<f64> {
+        let mut y = vec![f64::NAN; x.len()];
+        op.apply(x, &mut y, k);
+        y
+    }
+
+    /// Positions in `[0, 1)^D` (sheared in 2D and 3D, so that index order is not spatial
+    /// order), with `h = hf * spacing`, varied by up to 30% when `vary`.
+    fn particles<const D: usize>(n: usize, hf: f64, vary: bool, seed: u64) -> Particles<D> {
+        let mut pos = arrange::<D>(Arrangement::Perturbed, n, seed).unwrap();
+        if D > 1 {
+            shear_map(&mut pos, 0.3).unwrap();
+        }
+        Domain::<D>::periodic_unit().wrap_all(&mut pos).unwrap();
+        let spacing = (n as f64).powf(-1.0 / D as f64);
+        let h: Vec<f64> = (0..n)
+            .map(|i| {
+                let f = if vary {
+                    1.0 + 0.3 * ((i * 7919) % 97) as f64 / 97.0
+                } else {
+                    1.0
+                };
+                hf * spacing * f
+            })
+            .collect();
+        Particles::new(pos, vec![1.0 / n as f64; n], h).unwrap()
+    }
+
+    /// Every form, kernel and column count against the brute-force reference, to round-off
+    /// relative to |Op| |x| (all coefficients are positive).
+    fn check<const D: usize>(c: &Configuration<D>, what: &str) {
+        let n = c.len();
+        for form in [Form::Average, Form::Symmetric] {
+            let op = OnTheFly::new(c, form);
+            let reference = ReferenceOperator::new(c.particles(), c.domain(), c.kernel(), form);
+            for k in 1..=4 {
+                let x = block(n, k);
+                let absx: Vec<f64> = x.iter().map(|v| v.abs()).collect();
+                let (y, yref) = (apply(&op, &x, k), apply(&reference, &x, k));
+                let scale = apply(&reference, &absx, k);
+                for e in 0..n * k {
+                    assert!(
+                        (y[e] - yref[e]).abs() <= 1e-13 * scale[e],
+                        "{what} {form:?} k={k} entry {e}: {} vs {}",
+                        y[e],
+                        yref[e]
+                    );
+                }
+                // The portable build gives the same bits.
+                let mut z = vec![0.0; n * k];
+                op.apply_on(&x, &mut z, k, false);
+                for (a, b) in y.iter().zip(&z) {
+                    assert_eq!(a.to_bits(), b.to_bits(), "{what} {form:?} k={k} portable");
+                }
+            }
+        }
+    }
+
+    fn configs<const D: usize>(n: usize, kinds: &[(KernelKind, f64)]) {
+        let open = Domain::<D>::new([1.0; D], [false; D]).unwrap();
+        let mixed = Domain::<D>::new([1.0; D], std::array::from_fn(|k| k == 0)).unwrap();
+        for &(kind, hf) in kinds {
+            for vary in [false, true] {
+                for (name, domain) in [
+                    ("periodic", Domain::<D>::periodic_unit()),
+                    ("open", open),
+                    ("mixed", mixed),
+                ] {
+                    let p = particles::<D>(n, hf, vary, 3);
+                    let kernel = Kernel::new(kind, D).unwrap();
+                    let c = Configuration::new(p, domain, kernel, Par::Rayon).unwrap();
+                    check(&c, &format!("{D}D {name} {kind} vary={vary}"));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn agrees_with_the_reference_2d() {
+        configs::<2>(
+            1500,
+            &[(KernelKind::Gaussian, 1.0), (KernelKind::WendlandC4, 1.3)],
+        );
+    }
+
+    #[test]
+    fn agrees_with_the_reference_3d() {
+        configs::<3>(
+            1000,
+            &[(KernelKind::Gaussian, 1.0), (KernelKind::CubicSpline, 1.2)],
+        );
+    }
+
+    #[test]
+    fn agrees_with_the_reference_1d() {
+        configs::<1>(300, &[(KernelKind::QuinticSpline, 1.1)]);
+    }
+
+    /// A lattice (many equal coordinates, pairs exactly on cell boundaries) and a box so
+    /// small for the support that each particle is its own group.
+    #[test]
+    fn lattices_and_tiny_boxes() {
+        let lattice = arrange::<2>(Arrangement::Lattice, 900, 1).unwrap();
+        let p = Particles::uniform(lattice, 1.0 / 900.0, 1.0 / 30.0).unwrap();
+        let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+        let c = Configuration::new(p, Domain::periodic_unit(), kernel, Par::Seq).unwrap();
+        check(&c, "lattice");
+        // Support 0.44 in a unit box: no grid cell fits below half the box with it.
+        let pos = arrange::<2>(Arrangement::Random, 60, 5).unwrap();
+        let p = Particles::uniform(pos, 1.0 / 60.0, 0.22).unwrap();
+        let kernel = Kernel::new(KernelKind::WendlandC2, 2).unwrap();
+        let c = Configuration::new(p, Domain::periodic_unit(), kernel, Par::Seq).unwrap();
+        let op = OnTheFly::new(&c, Form::Average);
+        assert_eq!(op.groups.len(), c.len());
+        check(&c, "tiny box");
+    }
+
+    /// The groups partition the particles, each in increasing index order.
+    #[test]
+    fn groups_partition_the_particles() {
+        let p = particles::<2>(5000, 1.0, false, 9);
+        let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+        let c = Configuration::new(p, Domain::periodic_unit(), kernel, Par::Seq).unwrap();
+        let op = OnTheFly::new(&c, Form::Symmetric);
+        let mut seen = vec![false; c.len()];
+        for g in 0..op.groups.len() {
+            let m = op.groups.members(g);
+            assert!(!m.is_empty());
+            assert!(m.windows(2).all(|w| w[0] < w[1]));
+            for &i in m {
+                assert!(!std::mem::replace(&mut seen[i as usize], true));
+            }
+        }
+        assert!(seen.iter().all(|&s| s));
+    }
+
+    /// The same bits on one and two threads, sequential or not, and run after run (several
+    /// tasks per thread, so the two threads really split the groups).
+    #[test]
+    fn bit_identical_on_one_and_two_threads() {
+        let run = |threads: usize, par: Par| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let p = particles::<2>(20_000, 1.0, false, 11);
+                let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+                let c = Configuration::new(p, Domain::periodic_unit(), kernel, par).unwrap();
+                let mut bits = Vec::new();
+                for form in [Form::Average, Form::Symmetric] {
+                    let op = OnTheFly::new(&c, form);
+                    for k in [1, 2, 4] {
+                        let x = block(c.len(), k);
+                        for _ in 0..2 {
+                            bits.extend(apply(&op, &x, k).iter().map(|v| v.to_bits()));
+                        }
+                    }
+                }
+                bits
+            })
+        };
+        let one = run(1, Par::Rayon);
+        assert_eq!(one, run(2, Par::Rayon));
+        assert_eq!(one, run(2, Par::Seq));
+    }
+
+    /// Agrees with the cached-neighbour operator on a larger sheared configuration.
+    #[test]
+    fn agrees_with_cached_neighbours() {
+        let p = particles::<2>(30_000, 1.0, false, 13);
+        let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+        let c = Configuration::new(p, Domain::periodic_unit(), kernel, Par::Rayon).unwrap();
+        for form in [Form::Average, Form::Symmetric] {
+            let x = block(c.len(), 2);
+            let y = apply(&OnTheFly::new(&c, form), &x, 2);
+            let z = apply(&crate::operator::CachedNeighbours::new(&c, form), &x, 2);
+            let worst = y
+                .iter()
+                .zip(&z)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            let scale = z.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            assert!(worst <= 1e-13 * scale, "{form:?}: {worst:e} of {scale:e}");
+        }
     }
 }
