@@ -392,8 +392,10 @@ impl Report {
              time under the byte model (cached weights: 12 B per nnz (f64 value + u32 index) + \
              8 B per row offset + x and y, 8 B per entry each; sprs: 16 B per nnz (usize \
              indices); cached neighbours: 4 B per nnz + offsets + positions, mass, h, density + \
-             x, y; on the fly: the tree's points and items + particle data + x, y — each array \
-             read once); `% triad` against the triad at the same thread count; `× cw`: time over \
+             x, y; on the fly: the tree's points and items + particle data + its groups \
+             (member, position, row scale) + its m x buffer written and read + x, y — each \
+             array read once; the on-the-fly operator is built once, ~50 ms at 2D 1e6, not \
+             timed: it groups the particles for one kd-tree query per group); `% triad` against the triad at the same thread count; `× cw`: time over \
              cached weights with the same columns and threads. The three strategies apply S to \
              the D velocity columns at once (what the solver does); cached weights and sprs are \
              also shown on one column (`mul_acc_mat_vec_csr` is sequential). Rows `…, shuffled`: \
@@ -457,7 +459,8 @@ impl Report {
             s,
             "Counted from the lengths of the arrays each strategy holds (bytes / N; allocator \
              overhead and the kd-tree's inner nodes not counted): particles = positions + mass \
-             + h + density; on the fly = particles + kd-tree (points + u32 items); cached \
+             + h + density; on the fly = particles + kd-tree (points + u32 items) + its \
+             groups and m x buffer; cached \
              neighbours = that + lists (u32 per pair, offsets); cached weights = its CSR alone \
              (all an application reads); sprs = CSR with usize indices; whole step = everything \
              alive at once while the preconditioner is built (configuration, weights, sprs \

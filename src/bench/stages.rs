@@ -410,7 +410,8 @@ impl AppResult {
 /// - `sprs-spmv`: 8 + 8 (usize index) per nnz, offsets, x and y;
 /// - `cached-neighbours`: 4 per nnz, offsets, positions (8 D), mass, h, density per row, x, y;
 /// - `on-the-fly`: the kd-tree's points and items (8 D + 4 per particle), positions, mass, h,
-///   density, x, y.
+///   density, the operator's groups (u32 member, position, row scale: 12 + 8 D per particle),
+///   the m x buffer (written once and read once: 16 ncols per particle), x, y.
 pub fn app_bytes(strategy: &str, n: usize, nnz: usize, dim: usize, ncols: usize) -> usize {
     let vectors = 2 * 8 * ncols * n;
     let offsets = 8 * (n + 1);
@@ -420,7 +421,7 @@ pub fn app_bytes(strategy: &str, n: usize, nnz: usize, dim: usize, ncols: usize)
         "cached-weights" => 12 * nnz + offsets + vectors,
         "sprs-spmv" => 16 * nnz + offsets + vectors,
         "cached-neighbours" => 4 * nnz + offsets + per_particle + vectors,
-        _ => n * (8 * dim + 4) + per_particle + vectors,
+        _ => n * (8 * dim + 4) + per_particle + n * (12 + 8 * dim) + 16 * ncols * n + vectors,
     }
 }
 
@@ -556,7 +557,8 @@ impl MemoryRow {
 /// not counted; the kd-tree counted as its points and u32 items):
 ///
 /// - particles: positions 8 D, mass 8, h 8, density 8 per particle;
-/// - `on-the-fly`: particles + kd-tree (8 D + 4 per particle);
+/// - `on-the-fly`: particles + kd-tree (8 D + 4 per particle) + the operator's groups
+///   (12 + 8 D per particle) and its m x buffer (8 D per particle, the D columns);
 /// - `cached-neighbours`: on-the-fly + lists (8 per offset, 4 per nnz);
 /// - `cached-weights`: its own CSR (8 per offset, 12 per nnz) only: an application needs
 ///   nothing else;
@@ -576,7 +578,7 @@ pub fn memory_rows(case: Case, nnz: usize, weights_bytes: usize) -> Vec<MemoryRo
     let workspace = 4 * n * d * 8;
     let vectors = 3 * n * d * 8 + 8 * n;
     let rows = [
-        ("on-the-fly", particles + tree),
+        ("on-the-fly", particles + tree + n * (12 + 8 * d) + 8 * d * n),
         ("cached-neighbours", particles + tree + lists),
         ("cached-weights", weights_bytes),
         ("sprs-spmv", sprs),
