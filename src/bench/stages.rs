@@ -578,7 +578,10 @@ pub fn memory_rows(case: Case, nnz: usize, weights_bytes: usize) -> Vec<MemoryRo
     let workspace = 4 * n * d * 8;
     let vectors = 3 * n * d * 8 + 8 * n;
     let rows = [
-        ("on-the-fly", particles + tree + n * (12 + 8 * d) + 8 * d * n),
+        (
+            "on-the-fly",
+            particles + tree + n * (12 + 8 * d) + 8 * d * n,
+        ),
         ("cached-neighbours", particles + tree + lists),
         ("cached-weights", weights_bytes),
         ("sprs-spmv", sprs),
