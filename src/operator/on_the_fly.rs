@@ -18,7 +18,9 @@ use std::sync::Mutex;
 /// support can reach: with one h and up to three columns, four candidates at a time (the
 /// squared distance as [`Domain::distance_sq`] computes it, the kernel's batched shape, four
 /// partial sums), in the AVX2 build when the CPU has it; otherwise pair by pair. Candidates
-/// beyond the support get weight exactly zero from the kernel itself.
+/// beyond the support get weight exactly zero from the kernel itself; so a non-finite x_j
+/// (0 × inf = NaN) reaches every row whose scanned cells hold j, a few rows beyond j's
+/// neighbours (a solver stops with its non-finite reason either way).
 ///
 /// Memory beyond the tree, per particle: the groups (a u32 index, the position and the row
 /// scale in group order: 12 + 8 D bytes) and m_j x_j kept for reuse between applications
