@@ -765,12 +765,20 @@ fn factor_part(
             let c = c as usize;
             w[if q < mid { c } else { own.wrapping_add(c) }] = 0.0;
         }
-        let d = row[m] * (1.0 + alpha) - sq;
-        if !(d > 0.0 && d.is_finite()) {
-            return Err((i, d));
-        }
-        row[m] = d.sqrt();
+        pivot(&mut row[m], alpha, sq, i)?;
     }
+    Ok(())
+}
+
+/// Row i's pivot: L_ii = sqrt(a_ii (1 + alpha) - sq) in place of a_ii, or the row and the
+/// pivot when it is not positive and finite.
+#[inline(always)]
+fn pivot(diag: &mut f64, alpha: f64, sq: f64, i: usize) -> std::result::Result<(), (usize, f64)> {
+    let d = *diag * (1.0 + alpha) - sq;
+    if !(d > 0.0 && d.is_finite()) {
+        return Err((i, d));
+    }
+    *diag = d.sqrt();
     Ok(())
 }
 
@@ -813,11 +821,7 @@ fn factor_rows(
             sq += v * v;
             w[c as usize] = 0.0;
         }
-        let d = row[m] * (1.0 + alpha) - sq;
-        if !(d > 0.0 && d.is_finite()) {
-            return Err((i, d));
-        }
-        row[m] = d.sqrt();
+        pivot(&mut row[m], alpha, sq, i)?;
     }
     Ok(())
 }
@@ -1076,18 +1080,66 @@ fn forward<const K: usize>(
         let (lo, hi) = (l.offsets[i], l.offsets[i + 1] - 1);
         let src = perm.map_or(i, |p| p[i]) * stride + c0;
         let mut s: [f64; K] = r[src..][..K].try_into().expect("K entries");
-        for (&col, &v) in l.cols[lo..hi].iter().zip(&l.vals[lo..hi]) {
-            let yj = &y[(col as usize - first) * stride + c0..][..K];
-            for c in 0..K {
-                s[c] -= v * yj[c];
-            }
-        }
-        let d = l.vals[hi];
-        let out = &mut y[(i - first) * stride + c0..][..K];
+        let at = (first, stride, c0);
+        gather_sub(&l.cols[lo..hi], &l.vals[lo..hi], y, at, &mut s);
+        store_quotient(y, (i - first) * stride + c0, &s, l.vals[hi]);
+    }
+}
+
+/// s -= sum_q vals[q] y_{cols[q]} (`K` columns, in the order of the entries), row j of `y`
+/// at `(j - first) * stride + c0` for `at` = (first, stride, c0).
+#[inline(always)]
+fn gather_sub<const K: usize>(
+    cols: &[u32],
+    vals: &[f64],
+    y: &[f64],
+    (first, stride, c0): (usize, usize, usize),
+    s: &mut [f64; K],
+) {
+    for (&col, &v) in cols.iter().zip(vals) {
+        let yj = &y[(col as usize - first) * stride + c0..][..K];
         for c in 0..K {
-            out[c] = s[c] / d;
+            s[c] -= v * yj[c];
         }
     }
+}
+
+/// y_{cols[q]} -= vals[q] z (`K` columns, in the order of the entries; layout as in
+/// [`gather_sub`]).
+#[inline(always)]
+fn scatter_sub<const K: usize>(
+    cols: &[u32],
+    vals: &[f64],
+    y: &mut [f64],
+    (first, stride, c0): (usize, usize, usize),
+    z: &[f64; K],
+) {
+    for (&col, &v) in cols.iter().zip(vals) {
+        let yj = &mut y[(col as usize - first) * stride + c0..][..K];
+        for c in 0..K {
+            yj[c] -= v * z[c];
+        }
+    }
+}
+
+/// y[at..at + K] = s / d.
+#[inline(always)]
+fn store_quotient<const K: usize>(y: &mut [f64], at: usize, s: &[f64; K], d: f64) {
+    let out = &mut y[at..][..K];
+    for c in 0..K {
+        out[c] = s[c] / d;
+    }
+}
+
+/// y[at..at + K] /= d, returned.
+#[inline(always)]
+fn divide_in_place<const K: usize>(y: &mut [f64], at: usize, d: f64) -> [f64; K] {
+    let mut z = [0.0; K];
+    for c in 0..K {
+        z[c] = y[at + c] / d;
+        y[at + c] = z[c];
+    }
+    z
 }
 
 /// Backward substitution over `rows`, in decreasing order, the same layout: once y_i is
@@ -1107,19 +1159,14 @@ fn backward<const K: usize>(
 ) {
     for i in rows.rev() {
         let (lo, hi) = (l.offsets[i], l.offsets[i + 1] - 1);
-        let d = l.vals[hi];
-        let at = (i - first) * stride + c0;
-        let mut zi = [0.0; K];
-        for c in 0..K {
-            zi[c] = y[at + c] / d;
-            y[at + c] = zi[c];
-        }
-        for (&col, &v) in l.cols[lo..hi].iter().zip(&l.vals[lo..hi]) {
-            let yj = &mut y[(col as usize - first) * stride + c0..][..K];
-            for c in 0..K {
-                yj[c] -= v * zi[c];
-            }
-        }
+        let zi: [f64; K] = divide_in_place(y, (i - first) * stride + c0, l.vals[hi]);
+        scatter_sub(
+            &l.cols[lo..hi],
+            &l.vals[lo..hi],
+            y,
+            (first, stride, c0),
+            &zi,
+        );
     }
 }
 
@@ -1144,23 +1191,15 @@ fn forward_part<const K: usize>(
         let (lo, m, hi) = (l.offsets[i], mid[i - a], l.offsets[i + 1] - 1);
         let src = perm.map_or(i, |p| p[i]) * stride + c0;
         let mut s: [f64; K] = r[src..][..K].try_into().expect("K entries");
-        for (&col, &v) in l.cols[lo..m].iter().zip(&l.vals[lo..m]) {
-            let yj = &pre[col as usize * stride + c0..][..K];
-            for c in 0..K {
-                s[c] -= v * yj[c];
-            }
-        }
-        for (&col, &v) in l.cols[m..hi].iter().zip(&l.vals[m..hi]) {
-            let yj = &y[(col as usize - first) * stride + c0..][..K];
-            for c in 0..K {
-                s[c] -= v * yj[c];
-            }
-        }
-        let d = l.vals[hi];
-        let out = &mut y[(i - first) * stride + c0..][..K];
-        for c in 0..K {
-            out[c] = s[c] / d;
-        }
+        gather_sub(&l.cols[lo..m], &l.vals[lo..m], pre, (0, stride, c0), &mut s);
+        gather_sub(
+            &l.cols[m..hi],
+            &l.vals[m..hi],
+            y,
+            (first, stride, c0),
+            &mut s,
+        );
+        store_quotient(y, (i - first) * stride + c0, &s, l.vals[hi]);
     }
 }
 
@@ -1179,19 +1218,8 @@ fn backward_part<const K: usize>(
     let first = rows.start;
     for i in rows.rev() {
         let (m, hi) = (mid[i - a], l.offsets[i + 1] - 1);
-        let d = l.vals[hi];
-        let at = (i - first) * stride + c0;
-        let mut yi = [0.0; K];
-        for c in 0..K {
-            yi[c] = y[at + c] / d;
-            y[at + c] = yi[c];
-        }
-        for (&col, &v) in l.cols[m..hi].iter().zip(&l.vals[m..hi]) {
-            let yj = &mut y[(col as usize - first) * stride + c0..][..K];
-            for c in 0..K {
-                yj[c] -= v * yi[c];
-            }
-        }
+        let yi: [f64; K] = divide_in_place(y, (i - first) * stride + c0, l.vals[hi]);
+        scatter_sub(&l.cols[m..hi], &l.vals[m..hi], y, (first, stride, c0), &yi);
     }
 }
 
