@@ -425,6 +425,12 @@ pub fn app_bytes(strategy: &str, n: usize, nnz: usize, dim: usize, ncols: usize)
     }
 }
 
+/// The input of a timed application: `len` entries k/17 mod 1 (no zeros in bulk, no
+/// structure the operator could exploit).
+pub fn probe_vector(len: usize) -> Vec<f64> {
+    (0..len).map(|k| ((k % 17) as f64) / 17.0).collect()
+}
+
 /// Measures one application (best of `reps`) of every strategy on the current pool:
 /// the three strategies on the D velocity columns, cached weights and the sprs product
 /// (`sprs::prod::mul_acc_mat_vec_csr`, one column, sequential) on one column.
@@ -442,7 +448,7 @@ pub fn measure_applications<const D: usize>(
     };
     let n = config.len();
     let nnz = config.neighbours().nnz();
-    let x: Vec<f64> = (0..n * D).map(|k| ((k % 17) as f64) / 17.0).collect();
+    let x = probe_vector(n * D);
     let mut y = vec![0.0; n * D];
     let mut out = Vec::new();
     let mut push = |strategy: &str, ncols: usize, seconds: f64| {
@@ -507,7 +513,7 @@ pub fn measure_order<const D: usize>(
     let shuffled = config.particles().permuted(&perm)?;
     let order = crate::neighbours::morton_order(shuffled.positions())?;
     let sorted = shuffled.permuted(&order)?;
-    let x: Vec<f64> = (0..n * D).map(|k| ((k % 17) as f64) / 17.0).collect();
+    let x = probe_vector(n * D);
     let mut y = vec![0.0; n * D];
     let mut out = Vec::new();
     for (label, particles) in [("shuffled", shuffled), ("shuffled + Morton", sorted)] {

@@ -108,7 +108,7 @@ fn run_dim<const D: usize>(args: &OperatorArgs) -> std::result::Result<(), Failu
 
     // One application of each strategy to a D-column block (the velocity components),
     // best of three; cached weights also report the time to store the weights.
-    let x: Vec<f64> = (0..n * D).map(|k| ((k % 17) as f64) / 17.0).collect();
+    let x = lmc_sph::bench::stages::probe_vector(n * D);
     let mut y = vec![0.0; n * D];
     println!("  one application of A to {D} columns (best of 3):");
     for strategy in Strategy::ALL {
