@@ -79,11 +79,35 @@ impl Default for Ic0Ordering {
     }
 }
 
+/// Which entries the incomplete factor L may hold besides those of A's lower triangle.
+///
+/// Level of fill as in Watts' IC(k): an entry of A has level 0, and eliminating row k makes
+/// fill at (i, j) of level lev(i, k) + lev(j, k) + 1. [`IcFill::Level1`] keeps the level-1
+/// fill: the pairs (i, j), j < i, coupled through a row k < j coupled to both. For the
+/// kernel matrices of particles, these are pairs within twice the support, so L is about
+/// 1.7 times IC(0)'s factor in 2D (25.5 entries a row against 15 on the sheared lattices of
+/// docs/solvers.md §5). What it buys is robustness: IC(0) loses the fill where particles
+/// cluster and then needs a shift or many iterations (12 to 134 CG iterations on the
+/// sheared lattices and particle orders there), IC(1) needed no shift on any of them and
+/// 5 to 8 iterations, in the lattice, a shuffled or a Morton order alike.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum IcFill {
+    /// IC(0): the pattern of A's lower triangle.
+    #[default]
+    Zero,
+    /// IC(1): A's pattern and the level-1 fill. With [`Ic0Ordering::Partitioned`], fill
+    /// between the interiors of two different parts is dropped, so the parts stay
+    /// independent.
+    Level1,
+}
+
 /// How [`Ic0`] is built.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ic0Options {
     /// Elimination order.
     pub ordering: Ic0Ordering,
+    /// The fill kept: [`IcFill::Zero`] (IC(0), the default) or [`IcFill::Level1`] (IC(1)).
+    pub fill: IcFill,
     /// A first guess for the diagonal shift (say the shift of the previous time step's
     /// factorisation, [`Ic0::shift`]); `None` starts with no shift. Only where the search
     /// starts: for a given matrix the shift found is the same whatever the hint.
@@ -98,6 +122,7 @@ impl Default for Ic0Options {
     fn default() -> Self {
         Ic0Options {
             ordering: Ic0Ordering::DEFAULT,
+            fill: IcFill::Zero,
             shift_hint: None,
             par: Par::Rayon,
         }
@@ -149,6 +174,7 @@ pub struct Ic0 {
     /// See [`Pattern::mid`].
     mid: Vec<usize>,
     par: Par,
+    fill: IcFill,
     shift: f64,
     attempts: usize,
     scratch: Mutex<Vec<f64>>,
@@ -165,6 +191,7 @@ impl Clone for Ic0 {
             split: self.split.clone(),
             mid: self.mid.clone(),
             par: self.par,
+            fill: self.fill,
             shift: self.shift,
             attempts: self.attempts,
             scratch: Mutex::new(Vec::new()),
@@ -234,7 +261,7 @@ impl Ic0 {
 
     /// Factorises `a` with the given options.
     pub fn with_options(a: &CsMat<f64>, options: &Ic0Options) -> Result<Self> {
-        let mut f = Factoriser::new(a, options.ordering, options.par)?;
+        let mut f = Factoriser::new(a, options.ordering, options.fill, options.par)?;
         let found = f.search(options.shift_hint)?;
         Ok(f.finish(found))
     }
@@ -244,7 +271,7 @@ impl Ic0 {
         if !(alpha >= 0.0 && alpha.is_finite()) {
             return Err(Error::invalid("IC(0) shift", format!("{alpha}")));
         }
-        let mut f = Factoriser::new(a, ordering, Par::Rayon)?;
+        let mut f = Factoriser::new(a, ordering, IcFill::Zero, Par::Rayon)?;
         f.attempt(alpha).map_err(|(i, d)| {
             Error::Factorisation(format!("IC(0) with shift {alpha}: pivot {i} is {d}"))
         })?;
@@ -255,6 +282,16 @@ impl Ic0 {
     /// The diagonal shift alpha that made the factorisation succeed (0 if none was needed).
     pub fn shift(&self) -> f64 {
         self.shift
+    }
+
+    /// The fill the factor keeps.
+    pub fn fill(&self) -> IcFill {
+        self.fill
+    }
+
+    /// Entries of the factor L (its diagonal included).
+    pub fn factor_nnz(&self) -> usize {
+        self.cols.len()
     }
 
     /// How many factorisations the shift search ran (the successful one included).
@@ -383,6 +420,7 @@ struct Factoriser {
     /// See [`Pattern::mid`].
     mid: Vec<usize>,
     par: Par,
+    fill: IcFill,
     attempts: usize,
 }
 
@@ -398,7 +436,7 @@ fn check_threshold(threshold: f64) -> Result<()> {
 }
 
 impl Factoriser {
-    fn new(a: &CsMat<f64>, ordering: Ic0Ordering, par: Par) -> Result<Self> {
+    fn new(a: &CsMat<f64>, ordering: Ic0Ordering, fill: IcFill, par: Par) -> Result<Self> {
         let n = a.rows();
         if a.cols() != n {
             return Err(Error::invalid("matrix", "must be square"));
@@ -431,7 +469,18 @@ impl Factoriser {
         };
         // Row i of the factor is row perm[i] of A, its columns renumbered by the inverse.
         let inv = perm.as_ref().map(|p| inverse(p));
-        let pattern = |b: usize| {
+        let adj = (fill == IcFill::Level1)
+            .then(|| Adjacency::new(par, n, ip, ind, perm.as_deref(), inv.as_deref()));
+        let (first, last) = (split[0], split[split.len() - 1]);
+        // Level-1 fill (i, j) may not join the interiors of two parts.
+        let allowed = |i: usize, j: usize| {
+            if i < first || i >= last || j < first {
+                return true;
+            }
+            let p = split.partition_point(|&e| e <= i) - 1;
+            j >= split[p]
+        };
+        let pattern = |(stamp, row): &mut (Vec<u32>, Vec<(u32, f64)>), b: usize| {
             let rows = b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK);
             let mut ends = Vec::with_capacity(rows.len());
             let (mut cols, mut base) = (Vec::new(), Vec::new());
@@ -439,25 +488,64 @@ impl Factoriser {
                 let old = perm.as_ref().map_or(i, |p| p[i]);
                 let (lo, hi) = (ip[old] - ip[0], ip[old + 1] - ip[0]);
                 let mut d = 0.0;
-                let start = cols.len();
+                row.clear();
                 for q in lo..hi {
                     let j = inv.as_ref().map_or(ind[q], |v| v[ind[q]]);
                     if j < i {
-                        cols.push(j as u32);
-                        base.push(val[q]);
+                        row.push((j as u32, val[q]));
                     } else if j == i {
                         d = val[q];
                     }
                 }
-                sort_segment(&mut cols[start..], &mut base[start..]);
+                if let Some(adj) = &adj {
+                    // Mark A's entries, then add j < i coupled to some k < j of row i.
+                    stamp[i] = i as u32;
+                    for &(j, _) in row.iter() {
+                        stamp[j as usize] = i as u32;
+                    }
+                    let a_lower = row.len();
+                    for t in 0..a_lower {
+                        let k = row[t].0;
+                        let nb = adj.row(k as usize);
+                        let from = nb.partition_point(|&j| j <= k);
+                        for &j in nb[from..].iter().take_while(|&&j| (j as usize) < i) {
+                            if stamp[j as usize] != i as u32 && allowed(i, j as usize) {
+                                stamp[j as usize] = i as u32;
+                                row.push((j, 0.0));
+                            }
+                        }
+                    }
+                }
+                row.sort_unstable_by_key(|e| e.0);
+                cols.extend(row.iter().map(|e| e.0));
+                base.extend(row.iter().map(|e| e.1));
                 cols.push(i as u32);
                 base.push(d);
                 ends.push(cols.len());
             }
             (ends, cols, base)
         };
-        // Blocks of rows, in parallel, then joined in order.
-        let blocks = map_rows(par, n.div_ceil(PATTERN_BLOCK), pattern);
+        let init = || {
+            let stamp = if adj.is_some() {
+                vec![u32::MAX; n]
+            } else {
+                Vec::new()
+            };
+            (stamp, Vec::new())
+        };
+        // Blocks of rows, in parallel, then joined in order (a block's rows do not depend on
+        // the scratch it was built with).
+        let nblocks = n.div_ceil(PATTERN_BLOCK);
+        let blocks: Vec<_> = match par {
+            Par::Seq => {
+                let mut scratch = init();
+                (0..nblocks).map(|b| pattern(&mut scratch, b)).collect()
+            }
+            Par::Rayon => (0..nblocks)
+                .into_par_iter()
+                .map_init(init, pattern)
+                .collect(),
+        };
         let lower = blocks.iter().map(|b| b.1.len()).sum();
         let mut offsets = Vec::with_capacity(n + 1);
         let mut cols: Vec<u32> = Vec::with_capacity(lower);
@@ -489,6 +577,7 @@ impl Factoriser {
             split,
             mid,
             par,
+            fill,
             attempts: 0,
         })
     }
@@ -600,10 +689,60 @@ impl Factoriser {
             split: self.split,
             mid: self.mid,
             par: self.par,
+            fill: self.fill,
             shift,
             attempts: self.attempts,
             scratch: Mutex::new(Vec::new()),
         }
+    }
+}
+
+/// A's pattern in the elimination order: row i holds the new indices of the columns of row
+/// perm[i], sorted (the diagonal included).
+struct Adjacency {
+    offsets: Vec<usize>,
+    cols: Vec<u32>,
+}
+
+impl Adjacency {
+    fn new(
+        par: Par,
+        n: usize,
+        ip: &[usize],
+        ind: &[usize],
+        perm: Option<&[usize]>,
+        inv: Option<&[usize]>,
+    ) -> Self {
+        let o = ip[0];
+        let blocks = map_rows(par, n.div_ceil(PATTERN_BLOCK), |b| {
+            let mut cols = Vec::new();
+            let mut ends = Vec::new();
+            for i in b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK) {
+                let old = perm.map_or(i, |p| p[i]);
+                let start = cols.len();
+                cols.extend(
+                    ind[ip[old] - o..ip[old + 1] - o]
+                        .iter()
+                        .map(|&j| inv.map_or(j, |v| v[j]) as u32),
+                );
+                cols[start..].sort_unstable();
+                ends.push(cols.len());
+            }
+            (ends, cols)
+        });
+        let mut offsets = Vec::with_capacity(n + 1);
+        let mut cols = Vec::with_capacity(ip[n] - o);
+        offsets.push(0);
+        for (ends, c) in blocks {
+            let at = cols.len();
+            offsets.extend(ends.iter().map(|e| at + e));
+            cols.extend_from_slice(&c);
+        }
+        Adjacency { offsets, cols }
+    }
+
+    fn row(&self, i: usize) -> &[u32] {
+        &self.cols[self.offsets[i]..self.offsets[i + 1]]
     }
 }
 
@@ -613,22 +752,6 @@ fn inverse(perm: &[usize]) -> Vec<usize> {
         inv[old] = new;
     }
     inv
-}
-
-/// Sorts a short row segment by column (insertion sort: rows of A are normally sorted
-/// already, or nearly so after a permutation).
-fn sort_segment(cols: &mut [u32], vals: &mut [f64]) {
-    for a in 1..cols.len() {
-        let (c, v) = (cols[a], vals[a]);
-        let mut b = a;
-        while b > 0 && cols[b - 1] > c {
-            cols[b] = cols[b - 1];
-            vals[b] = vals[b - 1];
-            b -= 1;
-        }
-        cols[b] = c;
-        vals[b] = v;
-    }
 }
 
 /// Runs `f(p, a_p, b_p)` for the parts p in `parts`: `a_p = a[at_a(p)..at_a(p + 1)]` with
@@ -1253,7 +1376,10 @@ impl Preconditioner for Ic0 {
         }
     }
     fn name(&self) -> &str {
-        "ic0"
+        match self.fill {
+            IcFill::Zero => "ic0",
+            IcFill::Level1 => "ic1",
+        }
     }
     fn diagonal_shift(&self) -> Option<f64> {
         Some(self.shift)
@@ -1301,6 +1427,7 @@ mod column_tests {
             split: vec![0],
             mid: Vec::new(),
             par: Par::Seq,
+            fill: IcFill::Zero,
             shift: 0.0,
             attempts: 1,
             scratch: Mutex::new(Vec::new()),

@@ -4,8 +4,8 @@ use std::str::FromStr;
 use sprs::CsMat;
 
 use super::{
-    diagonal, BlockJacobi, Chebyshev, Exact, Ic0, Ic0Options, Ic0Ordering, Identity, Ilu0, Jacobi,
-    Overlap, Preconditioner, Ssor,
+    diagonal, BlockJacobi, Chebyshev, Exact, Ic0, Ic0Options, Ic0Ordering, IcFill, Identity, Ilu0,
+    Jacobi, Overlap, Preconditioner, Ssor,
 };
 use crate::error::{Error, Result};
 use crate::operator::SparseOperator;
@@ -22,6 +22,9 @@ pub enum PrecondKind {
     Ssor,
     /// Incomplete Cholesky, zero fill (symmetric methods).
     Ic0,
+    /// Incomplete Cholesky with level-1 fill ([`IcFill::Level1`]; symmetric methods): a
+    /// larger factor than IC(0), and robust where particles cluster.
+    Ic1,
     /// Incomplete LU, zero fill (nonsymmetric methods).
     Ilu0,
     /// Chebyshev polynomial.
@@ -35,11 +38,12 @@ pub enum PrecondKind {
 
 impl PrecondKind {
     /// Every kind.
-    pub const ALL: [PrecondKind; 8] = [
+    pub const ALL: [PrecondKind; 9] = [
         PrecondKind::None,
         PrecondKind::Jacobi,
         PrecondKind::Ssor,
         PrecondKind::Ic0,
+        PrecondKind::Ic1,
         PrecondKind::Ilu0,
         PrecondKind::Chebyshev,
         PrecondKind::BlockJacobi,
@@ -53,6 +57,7 @@ impl PrecondKind {
             PrecondKind::Jacobi => "jacobi",
             PrecondKind::Ssor => "ssor",
             PrecondKind::Ic0 => "ic0",
+            PrecondKind::Ic1 => "ic1",
             PrecondKind::Ilu0 => "ilu0",
             PrecondKind::Chebyshev => "chebyshev",
             PrecondKind::BlockJacobi => "block-jacobi",
@@ -68,7 +73,7 @@ impl PrecondKind {
 
     /// True when it suits a nonsymmetric matrix (GMRES, BiCGSTAB on A).
     pub fn suits_nonsymmetric(self) -> bool {
-        !matches!(self, PrecondKind::Ic0)
+        !matches!(self, PrecondKind::Ic0 | PrecondKind::Ic1)
     }
 }
 
@@ -107,8 +112,12 @@ pub struct PrecondSettings {
     /// first; [`Ic0Ordering::Partitioned`] factorises and solves in parallel).
     pub ic0_ordering: Ic0Ordering,
     /// Where IC(0)'s shift search starts, e.g. the [`Ic0::shift`] of the previous step's
-    /// preconditioner (`None`: no shift first). Saves factorisations, same result.
+    /// preconditioner (`None`: no shift first). Saves factorisations, same result. IC(1)
+    /// uses it too.
     pub ic0_shift_hint: Option<f64>,
+    /// Elimination order of IC(1) (default [`Ic0Ordering::Natural`]: with the level-1 fill
+    /// the strong-first order of IC(0) buys nothing and makes the factor larger).
+    pub ic1_ordering: Ic0Ordering,
 }
 
 impl PrecondSettings {
@@ -131,6 +140,7 @@ impl Default for PrecondSettings {
             block_overlap_coupling: 0.2,
             ic0_ordering: Ic0Ordering::DEFAULT,
             ic0_shift_hint: None,
+            ic1_ordering: Ic0Ordering::Natural,
         }
     }
 }
@@ -154,6 +164,16 @@ pub fn build(
             pmat,
             &Ic0Options {
                 ordering: settings.ic0_ordering,
+                fill: IcFill::Zero,
+                shift_hint: settings.ic0_shift_hint,
+                par,
+            },
+        )?),
+        PrecondKind::Ic1 => Box::new(Ic0::with_options(
+            pmat,
+            &Ic0Options {
+                ordering: settings.ic1_ordering,
+                fill: IcFill::Level1,
                 shift_hint: settings.ic0_shift_hint,
                 par,
             },
