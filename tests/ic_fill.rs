@@ -1,0 +1,226 @@
+//! Incomplete Cholesky with level-1 fill (`IcFill::Level1`, preconditioner `ic1`): its
+//! pattern and values against a dense reference, its parallel parts, and the point of it,
+//! CG iterations that do not grow with N on the sheared lattices where IC(0)'s do.
+
+mod common;
+
+use common::{config2, random_field, shear_field};
+use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, IcFill, PrecondKind, Preconditioner};
+use lmc_sph::prelude::*;
+use lmc_sph::problems::{arrange, shear_map, unit_box_particles, Arrangement};
+use lmc_sph::solver::{Method, SolverOptions, VelocitySolver, VelocitySolverConfig};
+
+/// P A P^T as a dense row-major matrix, for the elimination order `perm` (new -> old).
+fn dense_permuted(a: &sprs::CsMat<f64>, perm: &[usize]) -> Vec<f64> {
+    let n = a.rows();
+    let mut inv = vec![0; n];
+    for (new, &old) in perm.iter().enumerate() {
+        inv[old] = new;
+    }
+    let mut b = vec![0.0; n * n];
+    for (i, row) in a.outer_iterator().enumerate() {
+        for (j, &v) in row.iter() {
+            b[inv[i] * n + inv[j]] = v;
+        }
+    }
+    b
+}
+
+/// The level-1 pattern by its definition, brute force: (i, j), j <= i, if b_ij != 0 or some
+/// k < j has b_ik != 0 and b_jk != 0.
+fn level1_mask(b: &[f64], n: usize) -> Vec<bool> {
+    let mut m = vec![false; n * n];
+    for i in 0..n {
+        for j in 0..=i {
+            m[i * n + j] =
+                b[i * n + j] != 0.0 || (0..j).any(|k| b[i * n + k] != 0.0 && b[j * n + k] != 0.0);
+        }
+    }
+    m
+}
+
+/// Incomplete Cholesky of the dense `b` on `mask` (row by row, the textbook formula):
+/// L_ij = (b_ij - sum_{k<j} L_ik L_jk) / L_jj on the mask, L_ii = sqrt(b_ii - sum L_ik^2).
+fn dense_ic(b: &[f64], mask: &[bool], n: usize) -> Vec<f64> {
+    let mut l = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..i {
+            if mask[i * n + j] {
+                let s: f64 = (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum();
+                l[i * n + j] = (b[i * n + j] - s) / l[j * n + j];
+            }
+        }
+        let s: f64 = (0..i).map(|k| l[i * n + k] * l[i * n + k]).sum();
+        let d = b[i * n + i] - s;
+        assert!(d > 0.0, "the reference fails at row {i}: {d}");
+        l[i * n + i] = d.sqrt();
+    }
+    l
+}
+
+/// The factor holds exactly the level-1 pattern of P A P^T (its definition, brute force),
+/// and its values are the dense incomplete Cholesky on that pattern to rounding (entries of
+/// L are O(1) here; the sums run over at most a few dozen terms, so 1e-12 of the largest
+/// entry is a margin of ~100 ulps), in the natural, strong-first and RCM orders, on the
+/// sheared lattice (N = 400) where IC(0) drops fill. No shift is needed.
+#[test]
+fn level1_factor_is_the_incomplete_cholesky_on_the_level1_pattern() {
+    let c = config2(Arrangement::Perturbed, 400, KernelKind::Gaussian, 1.0, 1.0);
+    let a = c.assemble_sparse(Form::Symmetric);
+    let n = a.rows();
+    for ordering in [
+        Ic0Ordering::Natural,
+        Ic0Ordering::DEFAULT,
+        Ic0Ordering::ReverseCuthillMcKee,
+    ] {
+        let pc = Ic0::with_options(
+            &a,
+            &Ic0Options {
+                ordering,
+                fill: IcFill::Level1,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(pc.shift(), 0.0, "{ordering:?}");
+        assert_eq!(pc.name(), "ic1");
+        let perm = pc
+            .permutation()
+            .map_or_else(|| (0..n).collect(), <[usize]>::to_vec);
+        let b = dense_permuted(&a, &perm);
+        let mask = level1_mask(&b, n);
+        let reference = dense_ic(&b, &mask, n);
+        let l = pc.factor();
+        let mut held = vec![false; n * n];
+        let scale = reference.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for (i, row) in l.outer_iterator().enumerate() {
+            for (j, &v) in row.iter() {
+                held[i * n + j] = true;
+                let e = (v - reference[i * n + j]).abs();
+                assert!(e <= 1e-12 * scale, "{ordering:?} ({i}, {j}): {e:e}");
+            }
+        }
+        assert_eq!(held, mask, "{ordering:?}: the pattern");
+        // Fill there is: more entries than A's lower triangle.
+        let lower = (a.nnz() + n) / 2;
+        assert!(pc.factor_nnz() > lower + n / 2, "{ordering:?}");
+    }
+}
+
+/// With the partitioned order, the fill never couples the interiors of two parts (so the
+/// parts still factorise and solve independently), the factor holds A's pattern, and the
+/// application gives the same bits sequentially and on pools of 1, 2 and 4 threads.
+#[test]
+fn level1_partitioned_keeps_the_parts_apart_and_the_bits_fixed() {
+    let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
+    let a = c.assemble_sparse(Form::Symmetric);
+    let n = a.rows();
+    let build = |par| {
+        Ic0::with_options(
+            &a,
+            &Ic0Options {
+                ordering: Ic0Ordering::Partitioned {
+                    parts: 4,
+                    threshold: 0.75,
+                },
+                fill: IcFill::Level1,
+                par,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    };
+    let pc = build(Par::Seq);
+    let parts = pc.parts().to_vec();
+    assert_eq!(parts.len(), 5);
+    let part_of =
+        |i: usize| (i >= parts[0] && i < parts[4]).then(|| parts.partition_point(|&e| e <= i) - 1);
+    let perm = pc.permutation().unwrap().to_vec();
+    let b = dense_permuted(&a, &perm);
+    let l = pc.factor();
+    let mut fill = 0;
+    for (i, row) in l.outer_iterator().enumerate() {
+        for (j, _) in row.iter() {
+            if let (Some(p), Some(q)) = (part_of(i), part_of(j)) {
+                assert_eq!(p, q, "({i}, {j}) joins parts {p} and {q}");
+            }
+            fill += usize::from(b[i * n + j] == 0.0);
+        }
+    }
+    assert!(fill > 0);
+    for i in 0..n {
+        for j in 0..=i {
+            if b[i * n + j] != 0.0 {
+                assert!(l.get(i, j).is_some(), "A's entry ({i}, {j}) missing");
+            }
+        }
+    }
+    let k = 2;
+    let r = random_field(n, k, 3);
+    let mut want = vec![0.0; n * k];
+    pc.apply(&r, &mut want, k);
+    for threads in [1, 2, 4] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let got = pool.install(|| {
+            let pc = build(Par::Rayon);
+            let mut z = vec![0.0; n * k];
+            pc.apply(&r, &mut z, k);
+            z
+        });
+        assert!(
+            got.iter()
+                .zip(&want)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{threads} threads"
+        );
+    }
+}
+
+/// The problem through `VelocitySolver` (CG to 1e-10 on both norms, shear field,
+/// Gaussian h = Delta, perturbed lattice seed 1 sheared to T = 1), at the lattices the CLI
+/// makes for N = 10^4 (100 x 100), 40960 (160 x 256, where IC(0) needs a shift and ~4x the
+/// iterations) and 10^5 (250 x 400): CG + ic1's count does not grow by more than 1.5x from
+/// the first (measured: 7 at each; ic0 takes 14, 55 and 33). Deterministic counts, no
+/// timing.
+#[test]
+fn ic1_iterations_do_not_grow_from_1e4_to_1e5() {
+    let iters = |n: usize| {
+        let mut pos = arrange::<2>(Arrangement::Perturbed, n, 1).unwrap();
+        shear_map(&mut pos, 1.0).unwrap();
+        let domain = Domain::<2>::periodic_unit();
+        domain.wrap_all(&mut pos).unwrap();
+        let c = Configuration::new(
+            unit_box_particles(pos, 1.0).unwrap(),
+            domain,
+            Kernel::new(KernelKind::Gaussian, 2).unwrap(),
+            Par::Rayon,
+        )
+        .unwrap();
+        let v = shear_field(&c);
+        let cfg = VelocitySolverConfig {
+            method: Method::Cg,
+            precond: PrecondKind::Ic1,
+            options: SolverOptions {
+                rtol: 1e-10,
+                max_iter: 500,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let mut x = vec![0.0; v.len()];
+        VelocitySolver::new(cfg, Par::Rayon)
+            .unwrap()
+            .solve(&c, &v, &mut x, 2)
+            .unwrap()
+            .iterations
+    };
+    let base = iters(10_000);
+    for n in [40_960, 100_000] {
+        let it = iters(n);
+        eprintln!("ic1: N = 1e4 {base}, N = {n} {it}");
+        assert!(it as f64 <= 1.5 * base as f64, "N = {n}: {base} -> {it}");
+    }
+}
