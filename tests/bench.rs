@@ -32,11 +32,11 @@ fn two_dimensional_report_has_every_stage_strategy_and_speedup() {
         assert_eq!(t.bytes, 24 * t.len);
     }
 
-    // Both kernels x 2 thread counts x (ic0, block-jacobi: N <= its limit).
-    assert_eq!(report.steps.len(), 2 * 2 * 2);
+    // Both kernels x 2 thread counts x (ic0, ic1: 2D, block-jacobi: N <= its limit).
+    assert_eq!(report.steps.len(), 2 * 2 * 3);
     for case in &plan.cases {
         for threads in [1, 2] {
-            for pc in ["ic0", "block-jacobi"] {
+            for pc in ["ic0", "ic1", "block-jacobi"] {
                 let s = report
                     .steps
                     .iter()
@@ -76,6 +76,14 @@ fn two_dimensional_report_has_every_stage_strategy_and_speedup() {
             .collect();
         assert_eq!(it.len(), 2);
         assert_eq!(it[0], it[1], "{}", case.label());
+        let it1: Vec<usize> = report
+            .steps
+            .iter()
+            .filter(|s| s.case == *case && s.precond == "ic1")
+            .map(|s| s.iterations)
+            .collect();
+        assert_eq!(it1.len(), 2);
+        assert_eq!(it1[0], it1[1], "{}", case.label());
     }
 
     // Five applications per case and thread count, with consistent byte counts.
@@ -110,8 +118,8 @@ fn two_dimensional_report_has_every_stage_strategy_and_speedup() {
     }
 
     let speedups = report.speedups();
-    // Per case: 2 steps (ic0, block-jacobi), standard step, solve, 5 applications.
-    assert_eq!(speedups.len(), 2 * 9);
+    // Per case: 3 steps (ic0, ic1, block-jacobi), standard step, solve, 5 applications.
+    assert_eq!(speedups.len(), 2 * 10);
     assert!(speedups.iter().all(|s| positive(s.4)));
 
     let md = report.to_markdown();

@@ -262,6 +262,11 @@ fn run_case<const D: usize>(
         r => r,
     };
     let mut kinds = vec![PrecondKind::Ic0];
+    if D == 2 {
+        // In 3D the level-1 fill makes the factor several times IC(0)'s and its setup
+        // dearer than the iterations it saves (docs/solvers.md §5).
+        kinds.push(PrecondKind::Ic1);
+    }
     if case.n <= plan.block_jacobi_max_n {
         kinds.push(PrecondKind::BlockJacobi);
     }

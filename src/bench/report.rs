@@ -194,6 +194,16 @@ impl Report {
             .find(|s| s.case == *case && s.threads == threads && s.precond == precond)
     }
 
+    /// The fastest whole mass-conserving step of `case` at `threads` among the incomplete
+    /// Cholesky preconditioners (ic0, and ic1 where it was run): the one a time loop would
+    /// choose. Block Jacobi is measured for comparison only.
+    fn best_step(&self, case: &Case, threads: usize) -> Option<&StepResult> {
+        ["ic0", "ic1"]
+            .iter()
+            .filter_map(|pc| self.step(case, threads, pc))
+            .min_by(|a, b| a.mc_step_seconds.total_cmp(&b.mc_step_seconds))
+    }
+
     fn app(&self, case: &Case, threads: usize, strategy: &str, ncols: usize) -> Option<&AppResult> {
         self.apps.iter().find(|a| {
             a.case == *case && a.threads == threads && a.strategy == strategy && a.ncols == ncols
@@ -219,7 +229,7 @@ impl Report {
             return out;
         }
         for case in self.cases() {
-            for pc in ["ic0", "block-jacobi"] {
+            for pc in ["ic0", "ic1", "block-jacobi"] {
                 if let (Some(a), Some(b)) = (self.step(&case, lo, pc), self.step(&case, hi, pc)) {
                     out.push((
                         case,
@@ -348,7 +358,9 @@ impl Report {
              time loop); `solve`: warm-started CG (right-hand side included); `MC step`: the \
              whole mass-conserving step timed as one sequence (configuration, weights, \
              preconditioner, solve); `cold`: iterations of the previous step's solve from \
-             xdot = v; `res`: ||v − A xdot||/||v|| by a fresh application.\n"
+             xdot = v; `res`: ||v − A xdot||/||v|| by a fresh application. `pc`: ic0 \
+             (incomplete Cholesky, zero fill), ic1 (level-1 fill; 2D only), block-jacobi \
+             (overlapping, for comparison; small N only).\n"
         );
         let _ = writeln!(
             s,
@@ -546,12 +558,13 @@ impl Report {
         for n in [100_000, 1_000_000] {
             match self
                 .find_case(2, n, Gaussian)
-                .and_then(|c| self.step(&c, hi, "ic0"))
+                .and_then(|c| self.best_step(&c, hi))
             {
                 Some(r) => out.push(format!(
-                    "MC step ≤ 3× standard step, 2D N = {} Gaussian ({hi} thr): {} ms / {} ms = \
-                     {:.1}× — {}",
+                    "MC step ≤ 3× standard step, 2D N = {} Gaussian ({hi} thr, {}): {} ms / {} \
+                     ms = {:.1}× — {}",
                     fmt_count(n),
+                    r.precond,
                     ms(r.mc_step_seconds),
                     ms(r.standard_step_seconds),
                     r.overhead(),
@@ -565,13 +578,14 @@ impl Report {
         }
         let per_particle = |n| {
             self.find_case(2, n, Gaussian)
-                .and_then(|c| self.step(&c, hi, "ic0"))
-                .map(|r| r.seconds_per_particle())
+                .and_then(|c| self.best_step(&c, hi))
+                .map(|r| (r.seconds_per_particle(), r.precond.clone()))
         };
         match (per_particle(10_000), per_particle(1_000_000)) {
-            (Some(a), Some(b)) => out.push(format!(
+            (Some((a, pa)), Some((b, pb))) => out.push(format!(
                 "Time per particle of the MC step grows < 1.5× from 1e4 to 1e6 (2D Gaussian, \
-                 {hi} thr): {:.2} → {:.2} µs, {:.2}× — {}",
+                 {hi} thr, the faster of ic0 and ic1): {:.2} µs ({pa}) → {:.2} µs ({pb}), {:.2}× \
+                 — {}",
                 a * 1e6,
                 b * 1e6,
                 b / a,
@@ -585,8 +599,10 @@ impl Report {
             .speedups()
             .into_iter()
             .filter(|(c, what, ..)| {
+                let best = self.best_step(c, hi).map(|s| s.precond.as_str());
                 c.n >= 100_000
-                    && (what.starts_with("apply cached-weights") || what == "whole MC step (ic0)")
+                    && (what.starts_with("apply cached-weights")
+                        || best.is_some_and(|pc| *what == format!("whole MC step ({pc})")))
             })
             .collect();
         if big.is_empty() {
