@@ -1,6 +1,6 @@
 //! Setup + solve time of Eq. (1) for the preconditioners that matter, on the ill-conditioned
 //! systems met in practice: a 2D perturbed lattice sheared to T = 1, Gaussian h = spacing,
-//! shear field, tolerance 1e-10. CG with none / ic0 / block-jacobi (overlapping, the default,
+//! shear field, tolerance 1e-10. CG with none / ic0 / ic1 / block-jacobi (overlapping, the default,
 //! and without overlap) / chebyshev / ssor and GMRES with ilu0, at N = 1e4 (and 1e5 with
 //! `LMC_BENCH_LARGE=1`).
 //!
@@ -21,9 +21,10 @@ use lmc_sph::problems::{arrange, shear_map, shear_velocity, unit_box_particles, 
 use lmc_sph::solver::{Method, SolverOptions, VelocitySolver, VelocitySolverConfig};
 
 /// (method, preconditioner, block overlap: None for the default).
-const PAIRS: [(Method, PrecondKind, Option<usize>); 7] = [
+const PAIRS: [(Method, PrecondKind, Option<usize>); 8] = [
     (Method::Cg, PrecondKind::None, None),
     (Method::Cg, PrecondKind::Ic0, None),
+    (Method::Cg, PrecondKind::Ic1, None),
     (Method::Cg, PrecondKind::BlockJacobi, None),
     (Method::Cg, PrecondKind::BlockJacobi, Some(0)),
     (Method::Cg, PrecondKind::Chebyshev, None),

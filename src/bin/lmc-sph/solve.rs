@@ -37,7 +37,7 @@ pub struct SolveArgs {
     /// Solver: cg, gmres, minres, bicgstab, direct.
     #[arg(long, default_value = "cg", value_parser = parse_method)]
     pub solver: Method,
-    /// Preconditioner: none, jacobi, ssor, ic0, ilu0, chebyshev, block-jacobi, exact
+    /// Preconditioner: none, jacobi, ssor, ic0, ic1, ilu0, chebyshev, block-jacobi, exact
     /// [default: block-jacobi for cg and minres, ilu0 for gmres and bicgstab, none for direct].
     #[arg(long, value_parser = parse_precond)]
     pub precond: Option<PrecondKind>,
