@@ -174,6 +174,7 @@ fn main() -> Result<()> {
         Candidate::Builtin(PrecondKind::None),
         Candidate::Builtin(PrecondKind::BlockJacobi),
         Candidate::Builtin(PrecondKind::Ic0),
+        Candidate::Builtin(PrecondKind::Ic1),
         Candidate::Builtin(PrecondKind::Chebyshev),
         Candidate::Neumann(2),
         Candidate::Neumann(4),

@@ -318,8 +318,11 @@ impl Report {
         let _ = writeln!(
             s,
             "- **Problem:** perturbed lattice (seed 1) in the periodic unit box, sheared to T = 1 \
-             by the exact map, equal masses; v = (0, sin 2πx); a previous step solved from \
-             xdot = v with CG + ic0, the particles moved by dt = {DT} with that xdot, and the \
+             by the exact map, equal masses, in 2D renumbered along a Morton curve \
+             (`neighbours::morton_order`: neighbours near in memory; 3D keeps the lattice \
+             order, which its preconditioner ic0 needs); v = (0, sin 2πx); a previous step \
+             solved from xdot = v with CG (+ ic1 in 2D, ic0 in 3D), the particles moved by dt \
+             = {DT} with that xdot, and the \
              step measured there, CG warm-started from the previous xdot to \
              ||v − A xdot||₂/||v||₂ ≤ {RTOL:e} per column (both columns at once)."
         );
@@ -414,7 +417,8 @@ impl Report {
              the same particles in a seeded random order (as a file, or many steps of mixing, \
              would leave them), the configuration rebuilt; `…, shuffled + Morton`: those \
              renumbered along a Morton curve (`neighbours::morton_order`); their `× cw` is \
-             against cached weights in the lattice order.\n"
+             against cached weights in the bench's own order (Morton in 2D, so `shuffled + \
+             Morton` is nearly that order again).\n"
         );
         let _ = writeln!(
             s,

@@ -2,8 +2,9 @@
 //! per evaluation strategy; the memory each strategy holds.
 //!
 //! The configuration of a case: a perturbed lattice (seed 1) in the periodic unit box, moved
-//! along the exact shear map to T = 1, equal masses 1/N, h = `h_factor` N^(-1/D). A "previous
-//! step" is solved there from xdot = v (CG + ic0 to the tolerance); the particles then move by
+//! along the exact shear map to T = 1, equal masses 1/N, h = `h_factor` N^(-1/D), in 2D
+//! renumbered along a Morton curve. A "previous step" is solved there from xdot = v (CG +
+//! ic1 in 2D, ic0 in 3D, to the tolerance); the particles then move by
 //! dt = 0.01 with that xdot (what the mass-conserving scheme does), and the step measured is the
 //! one at the new positions, its solve warm-started from the previous xdot.
 
@@ -85,12 +86,15 @@ pub struct Prepared<const D: usize> {
     pub v: Vec<f64>,
     /// The previous step's particle velocity: the warm start.
     pub xdot_prev: Vec<f64>,
-    /// Iterations of the previous step's solve (CG + ic0 from xdot = v).
+    /// Iterations of the previous step's solve (CG + ic1 in 2D, ic0 in 3D, from xdot = v).
     pub cold_iterations: usize,
     /// Seconds of that solve (preconditioner setup excluded).
     pub cold_seconds: f64,
     /// The diagonal shift of that step's IC(0): where the measured step's search starts.
     pub ic0_shift: Option<f64>,
+    /// The same for ic1 (2D; `None` in 3D, where ic1 is not run): each preconditioner's
+    /// search starts from its own previous shift, never from another's.
+    pub ic1_shift: Option<f64>,
 }
 
 /// Builds the sheared configuration, solves the previous step and moves the particles.
@@ -106,6 +110,13 @@ pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepare
     let mut pos = arrange::<D>(Arrangement::Perturbed, case.n, 1)?;
     shear_map(&mut pos, 1.0)?;
     domain.wrap_all(&mut pos)?;
+    if D == 2 {
+        // Neighbours near in memory (every pair loop is faster: §3 of the report). The 2D
+        // steps have ic1, whose iterations do not depend on the order; ic0's do, and in 3D,
+        // where ic0 is the step's preconditioner, the lattice order is kept.
+        let order = crate::neighbours::morton_order(&pos)?;
+        pos = order.iter().map(|&k| pos[k]).collect();
+    }
     let kernel = Kernel::new(case.kernel, D)?;
     let config = Configuration::new(
         unit_box_particles(pos, case.h_factor)?,
@@ -115,8 +126,17 @@ pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepare
     )?;
     let v0 = velocity(config.particles().positions());
     let weights = CachedWeights::new(&config, Form::Symmetric);
-    let pc = build_pc(&config, &weights, PrecondKind::Ic0, None)?;
-    let ic0_shift = pc.diagonal_shift();
+    // The previous step's IC(0) shift, for the measured ic0 step's search to start from (as
+    // a time loop would); in 2D its solve uses ic1 (fewer iterations in any order).
+    let pc0 = build_pc(&config, &weights, PrecondKind::Ic0, None)?;
+    let ic0_shift = pc0.diagonal_shift();
+    let pc = if D == 2 {
+        drop(pc0);
+        build_pc(&config, &weights, PrecondKind::Ic1, None)?
+    } else {
+        pc0
+    };
+    let ic1_shift = if D == 2 { pc.diagonal_shift() } else { None };
     let mut x = v0.clone();
     let (stats, _) = solve(&config, &weights, &*pc, &v0, &mut x, ws)?;
     let mut moved: Vec<[f64; D]> = config
@@ -136,6 +156,7 @@ pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepare
         cold_iterations: stats.iterations,
         cold_seconds: stats.solve_seconds,
         ic0_shift,
+        ic1_shift,
     })
 }
 
@@ -341,7 +362,12 @@ pub fn measure_step<const D: usize>(
     let s = CachedWeights::new(&config, Form::Symmetric);
     let weights_seconds = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let pc = build_pc(&config, &s, kind, prep.ic0_shift)?;
+    let hint = match kind {
+        PrecondKind::Ic0 => prep.ic0_shift,
+        PrecondKind::Ic1 => prep.ic1_shift,
+        _ => None,
+    };
+    let pc = build_pc(&config, &s, kind, hint)?;
     let precond_seconds = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let (stats, true_residual) = solve(&config, &s, &*pc, &prep.v, &mut x, ws)?;

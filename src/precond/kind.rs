@@ -113,7 +113,8 @@ pub struct PrecondSettings {
     pub ic0_ordering: Ic0Ordering,
     /// Where IC(0)'s shift search starts, e.g. the [`Ic0::shift`] of the previous step's
     /// preconditioner (`None`: no shift first). Saves factorisations, same result. IC(1)
-    /// uses it too.
+    /// uses it too: pass the previous shift of the same kind (a hint far above the shift
+    /// that is needed costs a factorisation for each grid point galloped down).
     pub ic0_shift_hint: Option<f64>,
     /// Elimination order of IC(1) (default [`Ic0Ordering::Natural`]: with the level-1 fill
     /// the strong-first order of IC(0) buys nothing and makes the factor larger).
