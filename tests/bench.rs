@@ -68,22 +68,16 @@ fn two_dimensional_report_has_every_stage_strategy_and_speedup() {
     }
     // The solve does not depend on the thread count (deterministic reductions).
     for case in &plan.cases {
-        let it: Vec<usize> = report
-            .steps
-            .iter()
-            .filter(|s| s.case == *case && s.precond == "ic0")
-            .map(|s| s.iterations)
-            .collect();
-        assert_eq!(it.len(), 2);
-        assert_eq!(it[0], it[1], "{}", case.label());
-        let it1: Vec<usize> = report
-            .steps
-            .iter()
-            .filter(|s| s.case == *case && s.precond == "ic1")
-            .map(|s| s.iterations)
-            .collect();
-        assert_eq!(it1.len(), 2);
-        assert_eq!(it1[0], it1[1], "{}", case.label());
+        for pc in ["ic0", "ic1"] {
+            let it: Vec<usize> = report
+                .steps
+                .iter()
+                .filter(|s| s.case == *case && s.precond == pc)
+                .map(|s| s.iterations)
+                .collect();
+            assert_eq!(it.len(), 2);
+            assert_eq!(it[0], it[1], "{} {pc}", case.label());
+        }
     }
 
     // Five applications per case and thread count, with consistent byte counts.
