@@ -6,8 +6,9 @@ Reads a directory written by `lmc-sph bench --export-peer DIR` (one sub-director
     S.mtx          the symmetric form S = M W M of the measured step (Matrix Market)
     particles.csv  id, x, y, mass, h, rho, vx, vy, x0_x, x0_y  (v: fluid velocity,
                    x0: the warm start, the previous step's particle velocity)
-    ours.json      lmc-sph's CG + ic0 on the same system, one run per thread count: setup and
-                   solve seconds, iterations, true residual
+    ours.json      lmc-sph's CG + ic0 or ic1 (the faster) on the same system, one run per
+                   thread count: preconditioner, setup and solve seconds, iterations, true
+                   residual
 
 and solves S x = b, b_i = m_i rho_i v_i, column by column (columns with v = 0 are skipped:
 their solution is 0, as lmc-sph's solver also sets), from the same warm start, with
@@ -143,7 +144,7 @@ def main():
         one, most = tot(runs[0]), tot(runs[-1])
         for r in runs:
             lines.append(
-                f"| {label} | lmc-sph CG + ic0 ({r['threads']} thr) | {r['precond_seconds']:.3f} "
+                f"| {label} | lmc-sph CG + {r.get('precond', 'ic0')} ({r['threads']} thr) | {r['precond_seconds']:.3f} "
                 f"| {r['solve_seconds']:.3f} | {r['iterations']} | {r['true_residual']:.1e} "
                 f"| {tot(r):.3f} | {tot(r) / one:.2f} | {tot(r) / most:.2f} |"
             )

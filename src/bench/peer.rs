@@ -41,12 +41,24 @@ pub fn export_case<const D: usize>(
         })
         .collect();
     write_csv(&dir.join("particles.csv"), &CsvTable { header, rows })?;
-    let runs: Vec<_> = steps
+    // Per thread count, the faster incomplete Cholesky (ic0, or ic1 where it ran): ours at
+    // its best against scipy's at its best.
+    let time = |r: &StepResult| r.precond_seconds + r.solve_seconds;
+    let mut threads: Vec<usize> = steps.iter().map(|r| r.threads).collect();
+    threads.sort_unstable();
+    threads.dedup();
+    let runs: Vec<_> = threads
         .iter()
-        .filter(|r| r.precond == "ic0")
+        .filter_map(|&t| {
+            steps
+                .iter()
+                .filter(|r| r.threads == t && (r.precond == "ic0" || r.precond == "ic1"))
+                .min_by(|a, b| time(a).total_cmp(&time(b)))
+        })
         .map(|r| {
             json!({
                 "threads": r.threads,
+                "precond": r.precond,
                 "precond_seconds": r.precond_seconds,
                 "solve_seconds": r.solve_seconds,
                 "iterations": r.iterations,

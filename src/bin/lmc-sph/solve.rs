@@ -38,7 +38,8 @@ pub struct SolveArgs {
     #[arg(long, default_value = "cg", value_parser = parse_method)]
     pub solver: Method,
     /// Preconditioner: none, jacobi, ssor, ic0, ic1, ilu0, chebyshev, block-jacobi, exact
-    /// [default: block-jacobi for cg and minres, ilu0 for gmres and bicgstab, none for direct].
+    /// [default: ic1 in 2D and block-jacobi in 3D for cg and minres, ilu0 for gmres and
+    /// bicgstab, none for direct].
     #[arg(long, value_parser = parse_precond)]
     pub precond: Option<PrecondKind>,
     /// Relative tolerance on ||v - A xdot|| / ||v||.
@@ -89,9 +90,13 @@ impl Field {
     }
 }
 
-/// The preconditioner used when none is named.
-fn default_precond(method: Method) -> PrecondKind {
+/// The preconditioner used when none is named: for the symmetric methods in 2D, IC with
+/// level-1 fill (fewest iterations and fastest on every 2D configuration measured,
+/// docs/solvers.md §5); in 3D its factor grows too large, and overlapping block Jacobi is the
+/// one whose iterations do not depend on the configuration.
+fn default_precond(method: Method, dim: usize) -> PrecondKind {
     match method {
+        Method::Cg | Method::Minres if dim == 2 => PrecondKind::Ic1,
         Method::Cg | Method::Minres => PrecondKind::BlockJacobi,
         Method::Gmres | Method::Bicgstab => PrecondKind::Ilu0,
         Method::Direct => PrecondKind::None,
@@ -256,7 +261,9 @@ fn print_table(rows: &[Row]) {
 
 fn run_dim<const D: usize>(args: &SolveArgs) -> std::result::Result<(), Failure> {
     // Check the single pair before building anything.
-    let single = args.precond.unwrap_or_else(|| default_precond(args.solver));
+    let single = args
+        .precond
+        .unwrap_or_else(|| default_precond(args.solver, D));
     if !args.all && !args.solver.accepts(single) {
         let ok: Vec<&str> = PrecondKind::ALL
             .into_iter()
