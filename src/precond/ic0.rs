@@ -132,7 +132,9 @@ impl Default for Ic0Options {
 /// Incomplete Cholesky with zero fill, L L^T ~ P A P^T on the pattern of the (permuted)
 /// lower triangle of A, for an [`Ic0Ordering`] P; by default ([`Ic0::new`],
 /// [`Ic0Ordering::DEFAULT`]) the strongly coupled rows first, which on sheared particle
-/// distributions needs no shift and halves CG's iterations (docs/solvers.md §5).
+/// distributions needs no shift and halves CG's iterations (docs/solvers.md §5). With
+/// [`Ic0Options::fill`] = [`IcFill::Level1`] the same factoriser keeps the level-1 fill as
+/// well (IC(1), the preconditioner `ic1`); everything below holds for both.
 ///
 /// When a pivot fails (non-positive or not finite), the factorisation is retried on
 /// A + alpha diag(A) (Manteuffel's shift). Too large a shift spoils the preconditioner, but
@@ -653,8 +655,12 @@ impl Factoriser {
             let mut step = 1;
             loop {
                 if lo == top {
+                    let name = match self.fill {
+                        IcFill::Zero => "IC(0)",
+                        IcFill::Level1 => "IC(1)",
+                    };
                     return Err(Error::Factorisation(format!(
-                        "IC(0) failed for every diagonal shift up to {}",
+                        "{name} failed for every diagonal shift up to {}",
                         grid_shift(top)
                     )));
                 }
