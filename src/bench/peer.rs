@@ -6,7 +6,7 @@ use std::path::Path;
 
 use serde_json::json;
 
-use super::stages::{sparse_from_weights, Prepared, StepResult};
+use super::stages::{sparse_from_weights, Prepared, StepResult, IC_KINDS};
 use crate::configuration::Configuration;
 use crate::error::Result;
 use crate::io::{create_dir, write_csv, write_json, write_matrix_market, CsvTable};
@@ -52,7 +52,7 @@ pub fn export_case<const D: usize>(
         .filter_map(|&t| {
             steps
                 .iter()
-                .filter(|r| r.threads == t && (r.precond == "ic0" || r.precond == "ic1"))
+                .filter(|r| r.threads == t && IC_KINDS.iter().any(|k| r.precond == k.name()))
                 .min_by(|a, b| time(a).total_cmp(&time(b)))
         })
         .map(|r| {

@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
-use super::stages::{fmt_count, AppResult, Case, MemoryRow, StepResult, DT, RTOL};
+use super::stages::{fmt_count, AppResult, Case, MemoryRow, StepResult, DT, IC_KINDS, RTOL};
 use super::triad::TriadResult;
 use super::Plan;
 
@@ -198,9 +198,9 @@ impl Report {
     /// Cholesky preconditioners (ic0, and ic1 where it was run): the one a time loop would
     /// choose. Block Jacobi is measured for comparison only.
     fn best_step(&self, case: &Case, threads: usize) -> Option<&StepResult> {
-        ["ic0", "ic1"]
+        IC_KINDS
             .iter()
-            .filter_map(|pc| self.step(case, threads, pc))
+            .filter_map(|pc| self.step(case, threads, pc.name()))
             .min_by(|a, b| a.mc_step_seconds.total_cmp(&b.mc_step_seconds))
     }
 

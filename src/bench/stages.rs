@@ -25,6 +25,10 @@ use crate::precond::{self, PrecondKind, PrecondSettings, Preconditioner};
 use crate::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
 use crate::solver::{cg, LinearSystem, SolveStats, SolverOptions, Workspace};
 
+/// The incomplete Cholesky preconditioners a step is measured with (ic1 in 2D only); a time
+/// loop would pick the faster, and the report's step targets and the peer comparison do.
+pub const IC_KINDS: [PrecondKind; 2] = [PrecondKind::Ic0, PrecondKind::Ic1];
+
 /// One configuration to measure.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Case {

@@ -474,13 +474,14 @@ impl Factoriser {
         let adj = (fill == IcFill::Level1)
             .then(|| Adjacency::new(par, n, ip, ind, perm.as_deref(), inv.as_deref()));
         let (first, last) = (split[0], split[split.len() - 1]);
-        // Level-1 fill (i, j) may not join the interiors of two parts.
-        let allowed = |i: usize, j: usize| {
-            if i < first || i >= last || j < first {
-                return true;
+        // Level-1 fill (i, j) may not join the interiors of two parts: a row of part p takes
+        // fill only in the columns before the parts or from split[p] on (once per row).
+        let own_start = |i: usize| {
+            if i < first || i >= last {
+                0
+            } else {
+                split[split.partition_point(|&e| e <= i) - 1]
             }
-            let p = split.partition_point(|&e| e <= i) - 1;
-            j >= split[p]
         };
         let pattern = |(stamp, row): &mut (Vec<u32>, Vec<(u32, f64)>), b: usize| {
             let rows = b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK);
@@ -505,14 +506,16 @@ impl Factoriser {
                     for &(j, _) in row.iter() {
                         stamp[j as usize] = i as u32;
                     }
+                    let own = own_start(i);
                     let a_lower = row.len();
                     for t in 0..a_lower {
                         let k = row[t].0;
                         let nb = adj.row(k as usize);
                         let from = nb.partition_point(|&j| j <= k);
                         for &j in nb[from..].iter().take_while(|&&j| (j as usize) < i) {
-                            if stamp[j as usize] != i as u32 && allowed(i, j as usize) {
-                                stamp[j as usize] = i as u32;
+                            let ju = j as usize;
+                            if stamp[ju] != i as u32 && (ju < first || ju >= own) {
+                                stamp[ju] = i as u32;
                                 row.push((j, 0.0));
                             }
                         }
