@@ -109,6 +109,32 @@ fn two_dimensional_report_has_every_stage_strategy_and_speedup() {
             .find(|m| m.case == *case && m.what == "cached-weights")
             .unwrap();
         assert_eq!(cw.bytes, 12 * nnz + 8 * (case.n + 1));
+        // The step's peak names the factor the step kept (ic1 in 2D).
+        assert!(report
+            .memory
+            .iter()
+            .any(|m| m.case == *case && m.what == "whole step (peak, ic1)"));
+    }
+
+    // Keeping the previous step's preconditioner is measured for ic1 only, on the same
+    // particles: its true residual is a fresh one, and it either reached the tolerance or
+    // ran to the cap.
+    for r in &report.steps {
+        match (&r.kept, r.precond.as_str()) {
+            (Some(k), "ic1") => {
+                assert!(positive(k.step_seconds) && positive(k.solve_seconds));
+                assert!(k.step_seconds >= k.solve_seconds);
+                if k.converged {
+                    assert!(k.true_residual <= 1e-10 * (1.0 + 1e-6), "{k:?}");
+                } else {
+                    assert_eq!(k.iterations, lmc_sph::bench::stages::KEPT_MAX_ITER);
+                }
+            }
+            (None, "ic1") => panic!("no kept-preconditioner step for {:?}", r.case),
+            (Some(_), other) => panic!("a kept step for {other}"),
+            (None, _) => {}
+        }
+        assert!(r.dt > 0.0 && r.dt <= lmc_sph::bench::stages::DT_MAX);
     }
 
     let speedups = report.speedups();

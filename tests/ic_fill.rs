@@ -5,6 +5,7 @@
 mod common;
 
 use common::{config2, random_field, shear_field};
+use lmc_sph::operator::CachedWeights;
 use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, IcFill, PrecondKind, Preconditioner};
 use lmc_sph::prelude::*;
 use lmc_sph::problems::{arrange, shear_map, unit_box_particles, Arrangement};
@@ -177,6 +178,52 @@ fn level1_partitioned_keeps_the_parts_apart_and_the_bits_fixed() {
             "{threads} threads"
         );
     }
+}
+
+/// Building from the cached weights in place (u32 columns, no sprs copy) is the same
+/// factorisation as building from the sprs matrix: the same factor bit for bit, the same
+/// shift and attempts, for both fills and the orders that read the matrix differently
+/// (the graph orders, the coupling threshold, the parts); the averaging form is refused.
+#[test]
+fn ic_from_weights_is_the_factor_of_the_sprs_matrix() {
+    let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
+    let w = CachedWeights::new(&c, Form::Symmetric);
+    let a = w.to_csr();
+    let orders = [
+        Ic0Ordering::Natural,
+        Ic0Ordering::ReverseCuthillMcKee,
+        Ic0Ordering::DEFAULT,
+        Ic0Ordering::Partitioned {
+            parts: 3,
+            threshold: 0.75,
+        },
+    ];
+    for fill in [IcFill::Zero, IcFill::Level1] {
+        for ordering in orders {
+            let options = Ic0Options {
+                ordering,
+                fill,
+                ..Default::default()
+            };
+            let from_sprs = Ic0::with_options(&a, &options).unwrap();
+            let from_w = Ic0::from_weights(&w, &options).unwrap();
+            let (l1, l2) = (from_sprs.factor(), from_w.factor());
+            assert_eq!(l1.indptr(), l2.indptr(), "{fill:?} {ordering:?}");
+            assert_eq!(l1.indices(), l2.indices(), "{fill:?} {ordering:?}");
+            assert!(l1
+                .data()
+                .iter()
+                .zip(l2.data())
+                .all(|(x, y)| x.to_bits() == y.to_bits()));
+            assert_eq!(from_sprs.permutation(), from_w.permutation());
+            assert_eq!(from_sprs.parts(), from_w.parts());
+            assert_eq!(from_sprs.shift().to_bits(), from_w.shift().to_bits());
+            assert_eq!(from_sprs.attempts(), from_w.attempts());
+        }
+    }
+    let avg = CachedWeights::new(&c, Form::Average);
+    let err = Ic0::from_weights(&avg, &Ic0Options::default()).unwrap_err();
+    assert!(err.to_string().contains("symmetric"), "{err}");
 }
 
 /// The problem through `VelocitySolver` (CG to 1e-10 on both norms, shear field,

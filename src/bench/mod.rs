@@ -311,6 +311,8 @@ fn run_case<const D: usize>(
                         case,
                         config.neighbours().nnz(),
                         s.memory_bytes(),
+                        prep.kept_kind(),
+                        prep.kept.factor_nnz(),
                     ));
                     memory_done = true;
                 }

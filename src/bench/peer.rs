@@ -6,7 +6,7 @@ use std::path::Path;
 
 use serde_json::json;
 
-use super::stages::{sparse_from_weights, Prepared, StepResult, IC_KINDS};
+use super::stages::{Prepared, StepResult, IC_KINDS};
 use crate::configuration::Configuration;
 use crate::error::Result;
 use crate::io::{create_dir, write_csv, write_json, write_matrix_market, CsvTable};
@@ -22,7 +22,7 @@ pub fn export_case<const D: usize>(
     steps: &[StepResult],
 ) -> Result<()> {
     create_dir(dir)?;
-    write_matrix_market(&dir.join("S.mtx"), &sparse_from_weights(s))?;
+    write_matrix_market(&dir.join("S.mtx"), &s.to_csr())?;
     let axes = &["x", "y", "z"][..D];
     let mut header = vec!["id".to_string()];
     header.extend(axes.iter().map(|a| a.to_string()));

@@ -4,7 +4,10 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
-use super::stages::{fmt_count, AppResult, Case, MemoryRow, StepResult, DT, IC_KINDS, RTOL};
+use super::stages::{
+    fmt_count, AppResult, Case, MemoryRow, StepResult, COURANT, DT_MAX, IC_KINDS, KEPT_MAX_ITER,
+    RTOL,
+};
 use super::triad::TriadResult;
 use super::Plan;
 
@@ -321,9 +324,9 @@ impl Report {
              by the exact map, equal masses, in 2D renumbered along a Morton curve \
              (`neighbours::morton_order`: neighbours near in memory; 3D keeps the lattice \
              order, which its preconditioner ic0 needs); v = (0, sin 2πx); a previous step \
-             solved from xdot = v with CG (+ ic1 in 2D, ic0 in 3D), the particles moved by dt \
-             = {DT} with that xdot, and the \
-             step measured there, CG warm-started from the previous xdot to \
+             solved from xdot = v with CG (+ ic1 in 2D, ic0 in 3D), the particles moved with that \
+             xdot by one time step dt = C h_min / max |xdot| (C = {COURANT}, the paper's dt = \
+             0.01 at N = 4000; at most {DT_MAX}), and the step measured there, CG warm-started from the previous xdot to \
              ||v − A xdot||₂/||v||₂ ≤ {RTOL:e} per column (both columns at once)."
         );
         for note in &self.skipped {
@@ -356,9 +359,9 @@ impl Report {
              a few; `lists` = cell grid + rows, as the configuration builds them; the kd-tree \
              serves on-the-fly queries); `std step`: `Configuration::new` (tree + lists + \
              density) as a whole; \
-             `weights`: S stored as CSR; `pc setup`: sprs matrix from the weights + \
-             factorisation (IC(0)'s shift search from the previous step's shift, as in a \
-             time loop); `solve`: warm-started CG (right-hand side included); `MC step`: the \
+             `weights`: S stored as CSR; `pc setup`: factorisation from the weights \
+             in place (the shift search from the previous step's shift of the same kind, as in \
+             a time loop; ic1 in parallel slabs of the Morton order, `IC1_ORDERING`); `solve`: warm-started CG (right-hand side included); `MC step`: the \
              whole mass-conserving step timed as one sequence (configuration, weights, \
              preconditioner, solve); `cold`: iterations of the previous step's solve from \
              xdot = v; `res`: ||v − A xdot||/||v|| by a fresh application. `pc`: ic0 \
@@ -398,6 +401,50 @@ impl Report {
                 r.overhead(),
                 r.seconds_per_particle() * 1e6
             );
+        }
+
+        let kept: Vec<_> = self
+            .steps
+            .iter()
+            .filter_map(|r| r.kept.map(|k| (r, k)))
+            .collect();
+        if !kept.is_empty() {
+            let _ = writeln!(
+                s,
+                "\nThe same step keeping the previous step's preconditioner (factorised at the \
+                 positions one time step earlier; the particles keep their indices), as a time \
+                 loop with a `RebuildPolicy` runs the steps between two rebuilds: \
+                 configuration, weights and the warm-started solve, timed as one sequence. \
+                 `dt`: the time step between the two positions; `fresh`: the iterations with a \
+                 new factorisation (the table above); `> k`: stopped at the cap of {} \
+                 iterations, far from the tolerance it would reach in a few with a new factor.\n",
+                KEPT_MAX_ITER
+            );
+            let _ = writeln!(
+                s,
+                "| case | thr | pc | dt | iters kept (fresh) | solve | res | MC step, pc kept | \
+                 ÷ std step |"
+            );
+            let _ = writeln!(s, "|---|---:|---|---:|---:|---:|---:|---:|---:|");
+            for (r, k) in kept {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {:.2e} | {}{} ({}) | {} | {:.1e} | {}{} | {:.2}{} |",
+                    r.case.label(),
+                    r.threads,
+                    r.precond,
+                    r.dt,
+                    if k.converged { "" } else { "> " },
+                    k.iterations,
+                    r.iterations,
+                    ms(k.solve_seconds),
+                    k.true_residual,
+                    if k.converged { "" } else { "> " },
+                    ms(k.step_seconds),
+                    k.step_seconds / r.standard_step_seconds,
+                    if k.converged { "" } else { " (lower bound)" }
+                );
+            }
         }
 
         let _ = writeln!(s, "\n## 3. One operator application per strategy\n");
@@ -479,8 +526,9 @@ impl Report {
              groups and m x buffer; cached \
              neighbours = that + lists (u32 per pair, offsets); cached weights = its CSR alone \
              (all an application reads); sprs = CSR with usize indices; whole step = everything \
-             alive at once while the preconditioner is built (configuration, weights, sprs \
-             copy, IC(0) factor, CG workspace, vectors).\n"
+             alive at once while the step's preconditioner is built (configuration, weights, \
+             the factor and its scratch, CG workspace, vectors; the factor reads the weights \
+             in place, no sprs copy).\n"
         );
         let _ = writeln!(s, "| case | what | bytes/particle | total MiB |");
         let _ = writeln!(s, "|---|---|---:|---:|");
@@ -566,13 +614,24 @@ impl Report {
             {
                 Some(r) => out.push(format!(
                     "MC step ≤ 3× standard step, 2D N = {} Gaussian ({hi} thr, {}): {} ms / {} \
-                     ms = {:.1}× — {}",
+                     ms = {:.1}× — {}{}",
                     fmt_count(n),
                     r.precond,
                     ms(r.mc_step_seconds),
                     ms(r.standard_step_seconds),
                     r.overhead(),
-                    verdict(r.overhead() <= 3.0)
+                    verdict(r.overhead() <= 3.0),
+                    self.find_case(2, n, Gaussian)
+                        .and_then(|c| self.step(&c, hi, "ic1"))
+                        .and_then(|r| r.kept.map(|k| (r, k)))
+                        .map_or(String::new(), |(r, k)| format!(
+                            "; keeping the previous step's ic1 instead is no way round: {}{} \
+                             iterations, {}{:.1}×",
+                            if k.converged { "" } else { "> " },
+                            k.iterations,
+                            if k.converged { "" } else { "> " },
+                            k.step_seconds / r.standard_step_seconds,
+                        ))
                 )),
                 None => out.push(format!(
                     "MC step ≤ 3× standard step, 2D N = {}: not run.",

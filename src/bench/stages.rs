@@ -4,14 +4,17 @@
 //! The configuration of a case: a perturbed lattice (seed 1) in the periodic unit box, moved
 //! along the exact shear map to T = 1, equal masses 1/N, h = `h_factor` N^(-1/D), in 2D
 //! renumbered along a Morton curve. A "previous step" is solved there from xdot = v (CG +
-//! ic1 in 2D, ic0 in 3D, to the tolerance); the particles then move by
-//! dt = 0.01 with that xdot (what the mass-conserving scheme does), and the step measured is the
-//! one at the new positions, its solve warm-started from the previous xdot.
+//! ic1 in 2D, ic0 in 3D, to the tolerance); the particles then move by one time step of the
+//! paper's Courant number ([`COURANT`]) with that xdot (what the mass-conserving scheme
+//! does), and the step measured is the one at the new positions, its solve warm-started from
+//! the previous xdot. The step is also measured with the previous step's preconditioner
+//! kept instead of a new one ([`KeptResult`]), as a time loop with a
+//! [`crate::precond::RebuildPolicy`] would run most steps.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
-use sprs::CsMat;
 
 use crate::configuration::Configuration;
 use crate::error::{Error, Result};
@@ -21,9 +24,11 @@ use crate::neighbours::{CellList, KdTreeSearch, NeighbourList};
 use crate::operator::{CachedWeights, Form, LinearOperator, Strategy};
 use crate::par::Par;
 use crate::particles::Particles;
-use crate::precond::{self, PrecondKind, PrecondSettings, Preconditioner};
+use crate::precond::{
+    self, Ic0, Ic0Ordering, IcFill, PrecondKind, PrecondSettings, Preconditioner,
+};
 use crate::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
-use crate::solver::{cg, LinearSystem, SolveStats, SolverOptions, Workspace};
+use crate::solver::{cg, LinearSystem, SolveStats, SolverOptions, StopReason, Workspace};
 
 /// The incomplete Cholesky preconditioners a step is measured with (ic1 in 2D only); a time
 /// loop would pick the faster, and the report's step targets and the peer comparison do.
@@ -76,8 +81,19 @@ pub fn fmt_count(n: usize) -> String {
 
 /// The tolerance of every solve: ||v - A xdot||_2 / ||v||_2 per column.
 pub const RTOL: f64 = 1e-10;
-/// The time step the particles move by between the previous and the measured step.
-pub const DT: f64 = 0.01;
+/// The Courant number of the time step between the previous and the measured step,
+/// dt = C h_min / max |xdot|: the paper's dt = 0.01 at N = 4000 (h = 1/sqrt(4000), |v| <= 1)
+/// is C = 0.63. A fixed dt would move the particles by more smoothing lengths the larger N is
+/// (dt = 0.01 is 10 h at 2D N = 10^6), which no time loop does.
+pub const COURANT: f64 = 0.63;
+/// The largest time step: the paper's.
+pub const DT_MAX: f64 = 0.01;
+/// Iteration cap of the measured solves.
+pub const MAX_ITER: usize = 20_000;
+/// Iteration cap of the solve with a kept preconditioner: it is measured to show what
+/// keeping costs, and it costs hundreds of iterations (docs/benchmarks-notes.md), so the
+/// solve stops here and the report shows a lower bound.
+pub const KEPT_MAX_ITER: usize = 60;
 
 /// The previous step of a case: the configuration the measured step starts from.
 #[derive(Clone, Debug)]
@@ -99,6 +115,22 @@ pub struct Prepared<const D: usize> {
     /// The same for ic1 (2D; `None` in 3D, where ic1 is not run): each preconditioner's
     /// search starts from its own previous shift, never from another's.
     pub ic1_shift: Option<f64>,
+    /// The time step between the previous and the measured step.
+    pub dt: f64,
+    /// The previous step's preconditioner (ic1 in 2D, ic0 in 3D), factorised at the
+    /// previous positions: what a time loop that keeps its preconditioner solves with.
+    pub kept: Arc<Ic0>,
+}
+
+impl<const D: usize> Prepared<D> {
+    /// The kind of [`Prepared::kept`]: ic1 in 2D, ic0 in 3D.
+    pub fn kept_kind(&self) -> PrecondKind {
+        if D == 2 {
+            PrecondKind::Ic1
+        } else {
+            PrecondKind::Ic0
+        }
+    }
 }
 
 /// Builds the sheared configuration, solves the previous step and moves the particles.
@@ -132,23 +164,29 @@ pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepare
     let weights = CachedWeights::new(&config, Form::Symmetric);
     // The previous step's IC(0) shift, for the measured ic0 step's search to start from (as
     // a time loop would); in 2D its solve uses ic1 (fewer iterations in any order).
-    let pc0 = build_pc(&config, &weights, PrecondKind::Ic0, None)?;
-    let ic0_shift = pc0.diagonal_shift();
+    let pc0 = build_ic(&weights, PrecondKind::Ic0, None)?;
+    let ic0_shift = Some(pc0.shift());
     let pc = if D == 2 {
         drop(pc0);
-        build_pc(&config, &weights, PrecondKind::Ic1, None)?
+        build_ic(&weights, PrecondKind::Ic1, None)?
     } else {
         pc0
     };
-    let ic1_shift = if D == 2 { pc.diagonal_shift() } else { None };
+    let ic1_shift = (D == 2).then(|| pc.shift());
     let mut x = v0.clone();
-    let (stats, _) = solve(&config, &weights, &*pc, &v0, &mut x, ws)?;
+    let (stats, _) = solve(&config, &weights, &pc, &v0, &mut x, ws, MAX_ITER)?;
+    let h_min = config
+        .particles()
+        .h()
+        .iter()
+        .fold(f64::INFINITY, |a, &b| a.min(b));
+    let dt = crate::integrate::cfl_dt(COURANT, h_min, &x, D, DT_MAX)?;
     let mut moved: Vec<[f64; D]> = config
         .particles()
         .positions()
         .iter()
         .enumerate()
-        .map(|(i, p)| std::array::from_fn(|k| p[k] + DT * x[i * D + k]))
+        .map(|(i, p)| std::array::from_fn(|k| p[k] + dt * x[i * D + k]))
         .collect();
     domain.wrap_all(&mut moved)?;
     let v = velocity(&moved);
@@ -161,6 +199,8 @@ pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepare
         cold_seconds: stats.solve_seconds,
         ic0_shift,
         ic1_shift,
+        dt,
+        kept: Arc::new(pc),
     })
 }
 
@@ -168,34 +208,51 @@ fn velocity<const D: usize>(pos: &[[f64; D]]) -> Vec<f64> {
     pos.iter().flat_map(shear_velocity).collect()
 }
 
-/// The operator S assembled as a sprs CSR matrix from already computed weights (no kernel
-/// evaluation: the weights are shared by the operator and the preconditioner).
-pub fn sparse_from_weights(w: &CachedWeights) -> CsMat<f64> {
-    let n = w.offsets().len() - 1;
-    CsMat::new(
-        (n, n),
-        w.offsets().to_vec(),
-        w.indices().iter().map(|&j| j as usize).collect(),
-        w.values().to_vec(),
-    )
-}
+/// The order of ic1 in the steps: index ranges (slabs of the Morton-ordered particles)
+/// factorised and solved in parallel, natural order within each, so that the preconditioner
+/// uses both threads (docs/solvers.md §5: the same iterations as the natural order at 10^5,
+/// one more at 10^6, and an application 1.6 times as fast on 2 threads).
+pub const IC1_ORDERING: Ic0Ordering = Ic0Ordering::Partitioned {
+    parts: 0,
+    threshold: 1.0,
+};
 
-/// The preconditioner of a step; IC(0)'s shift search starts from `shift_hint` (the previous
-/// step's shift, as a time loop would pass it).
+/// The preconditioner of a step, built from the weights in place (PETSc's Pmat is the
+/// operator itself); IC's shift search starts from `shift_hint` (the previous step's shift
+/// of the same kind, as a time loop would pass it).
 fn build_pc<const D: usize>(
     config: &Configuration<D>,
     weights: &CachedWeights,
     kind: PrecondKind,
     shift_hint: Option<f64>,
 ) -> Result<Box<dyn Preconditioner + Send>> {
-    let pmat = sparse_from_weights(weights);
     let settings = PrecondSettings {
         ic0_shift_hint: shift_hint,
+        ic1_ordering: IC1_ORDERING,
         ..Default::default()
     };
+    if matches!(kind, PrecondKind::Ic0 | PrecondKind::Ic1) {
+        return Ok(Box::new(build_ic(weights, kind, shift_hint)?));
+    }
+    let pmat = weights.to_csr();
     let blocks =
         (kind == PrecondKind::BlockJacobi).then(|| config.spatial_blocks(settings.block_size));
     precond::build(kind, &pmat, true, blocks, &settings, Par::Rayon)
+}
+
+/// Incomplete Cholesky of `kind` (ic0, or ic1 in [`IC1_ORDERING`]) from the weights in place.
+fn build_ic(weights: &CachedWeights, kind: PrecondKind, shift_hint: Option<f64>) -> Result<Ic0> {
+    let fill = match kind {
+        PrecondKind::Ic0 => IcFill::Zero,
+        PrecondKind::Ic1 => IcFill::Level1,
+        _ => return Err(Error::invalid("preconditioner", format!("{kind} is no IC"))),
+    };
+    let settings = PrecondSettings {
+        ic0_shift_hint: shift_hint,
+        ic1_ordering: IC1_ORDERING,
+        ..Default::default()
+    };
+    Ic0::from_weights(weights, &settings.ic_options(fill, Par::Rayon))
 }
 
 /// CG on S xdot = b (b_i = m_i rho_i v_i), stopping on ||v - A xdot|| / ||v|| <= [`RTOL`];
@@ -207,6 +264,7 @@ fn solve<const D: usize>(
     v: &[f64],
     x: &mut [f64],
     ws: &mut Workspace,
+    max_iter: usize,
 ) -> Result<(SolveStats, f64)> {
     let n = config.len();
     let mut b = vec![0.0; n * D];
@@ -222,7 +280,7 @@ fn solve<const D: usize>(
     };
     let opts = SolverOptions {
         rtol: RTOL,
-        max_iter: 20_000,
+        max_iter,
         record_history: false,
         ..Default::default()
     };
@@ -289,7 +347,7 @@ pub struct StepResult {
     pub density_seconds: f64,
     /// Weights of S stored (CSR), seconds.
     pub weights_seconds: f64,
-    /// Preconditioner setup (sprs matrix from the weights + factorisation), seconds.
+    /// Preconditioner setup (factorisation from the weights in place), seconds.
     pub precond_seconds: f64,
     /// Warm-started CG solve (right-hand side included), seconds.
     pub solve_seconds: f64,
@@ -306,6 +364,30 @@ pub struct StepResult {
     pub mc_step_seconds: f64,
     /// Wall time of a standard step: the configuration (tree, lists, density).
     pub standard_step_seconds: f64,
+    /// The same step with the previous step's preconditioner kept (for the kind the previous
+    /// step used: ic1 in 2D, ic0 in 3D; `None` for the others).
+    #[serde(default)]
+    pub kept: Option<KeptResult>,
+    /// The time step between the previous and this step (0 in reports from before it was
+    /// recorded, when it was 0.01).
+    #[serde(default)]
+    pub dt: f64,
+}
+
+/// A mass-conserving step that keeps the previous step's preconditioner: configuration,
+/// weights and the warm-started solve, no factorisation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KeptResult {
+    /// CG iterations with the kept preconditioner ([`KEPT_MAX_ITER`] if it stopped there).
+    pub iterations: usize,
+    /// Whether it reached the tolerance within [`KEPT_MAX_ITER`] iterations.
+    pub converged: bool,
+    /// Seconds of that solve (right-hand side included).
+    pub solve_seconds: f64,
+    /// Wall time of the whole step, timed as one sequence.
+    pub step_seconds: f64,
+    /// ||v - A xdot|| / ||v|| after it, from a fresh application.
+    pub true_residual: f64,
 }
 
 impl StepResult {
@@ -374,10 +456,42 @@ pub fn measure_step<const D: usize>(
     let pc = build_pc(&config, &s, kind, hint)?;
     let precond_seconds = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let (stats, true_residual) = solve(&config, &s, &*pc, &prep.v, &mut x, ws)?;
+    let (stats, true_residual) = solve(&config, &s, &*pc, &prep.v, &mut x, ws, MAX_ITER)?;
     let solve_seconds = t.elapsed().as_secs_f64();
     let mc_step_seconds = start.elapsed().as_secs_f64();
     drop(pc);
+    // Timed after the fresh step (whose configuration and weights are dropped first, so
+    // that both see the same memory), on the same particles.
+    let (kept, config, s) = if kind == prep.kept_kind() {
+        drop(s);
+        drop(config);
+        let mut x = prep.xdot_prev.clone();
+        let start = Instant::now();
+        let config = Configuration::new(particles.clone(), domain, kernel, Par::Rayon)?;
+        let s = CachedWeights::new(&config, Form::Symmetric);
+        let t = Instant::now();
+        let out = solve(&config, &s, &*prep.kept, &prep.v, &mut x, ws, KEPT_MAX_ITER);
+        let solve_seconds = t.elapsed().as_secs_f64();
+        let step_seconds = start.elapsed().as_secs_f64();
+        let (iterations, converged, true_residual) = match out {
+            Ok((stats, res)) => (stats.iterations, true, res),
+            Err(Error::Solver {
+                reason: StopReason::MaxIterations,
+                stats,
+            }) => (stats.iterations, false, stats.true_residual),
+            Err(e) => return Err(e),
+        };
+        let kept = KeptResult {
+            iterations,
+            converged,
+            solve_seconds,
+            step_seconds,
+            true_residual,
+        };
+        (Some(kept), config, s)
+    } else {
+        (None, config, s)
+    };
 
     let (density_seconds, _) = best_of(reps, || density_pass(&config));
     let result = StepResult {
@@ -397,6 +511,8 @@ pub fn measure_step<const D: usize>(
         cold_iterations: prep.cold_iterations,
         mc_step_seconds,
         standard_step_seconds,
+        kept,
+        dt: prep.dt,
     };
     Ok((result, config, s))
 }
@@ -512,7 +628,7 @@ pub fn measure_applications<const D: usize>(
     let mut y1 = vec![0.0; n];
     let (t, _) = best_of(reps, || s.apply(x1, &mut y1, 1));
     push("cached-weights", 1, t);
-    let mat = sparse_from_weights(s);
+    let mat = s.to_csr();
     let (t, _) = best_of(reps, || {
         y1.fill(0.0);
         sprs::prod::mul_acc_mat_vec_csr(mat.view(), x1, &mut y1[..]);
@@ -600,19 +716,26 @@ impl MemoryRow {
 ///   nothing else;
 /// - `sprs-spmv`: 8 per offset, 16 per nnz;
 /// - step peak: everything alive at once during the preconditioner build: the configuration
-///   (particles, tree, lists), the weights, the sprs copy, the IC(0) factor (8 per offset,
-///   16 per stored lower entry), the CG workspace (4 blocks of N D) and the vectors v, x, b,
-///   weights.
-pub fn memory_rows(case: Case, nnz: usize, weights_bytes: usize) -> Vec<MemoryRow> {
+///   (particles, tree, lists), the weights, the factor `pc` (named, with `factor_nnz` stored
+///   entries: 8 per offset, 12 per entry, the same again for the values of a failed shift
+///   attempt, 8 per row of scatter), the CG workspace (4 blocks of N D) and the vectors v, x,
+///   b, weights. The factor is built from the weights in place: no sprs copy.
+pub fn memory_rows(
+    case: Case,
+    nnz: usize,
+    weights_bytes: usize,
+    pc: PrecondKind,
+    factor_nnz: usize,
+) -> Vec<MemoryRow> {
     let (n, d) = (case.n, case.dim);
     let particles = n * (8 * d + 24);
     let tree = n * (8 * d + 4);
     let lists = 8 * (n + 1) + 4 * nnz;
     let sprs = 8 * (n + 1) + 16 * nnz;
-    let lower = (nnz - n) / 2 + n;
-    let ic0 = 8 * (n + 1) + 16 * lower;
+    let factor = 8 * (n + 1) + 20 * factor_nnz + 8 * n;
     let workspace = 4 * n * d * 8;
     let vectors = 3 * n * d * 8 + 8 * n;
+    let step = format!("whole step (peak, {pc})");
     let rows = [
         (
             "on-the-fly",
@@ -622,8 +745,8 @@ pub fn memory_rows(case: Case, nnz: usize, weights_bytes: usize) -> Vec<MemoryRo
         ("cached-weights", weights_bytes),
         ("sprs-spmv", sprs),
         (
-            "whole step (peak, ic0)",
-            particles + tree + lists + weights_bytes + sprs + ic0 + workspace + vectors,
+            step.as_str(),
+            particles + tree + lists + weights_bytes + factor + workspace + vectors,
         ),
     ];
     rows.into_iter()

@@ -7,6 +7,7 @@ use sprs::CsMat;
 
 use super::Preconditioner;
 use crate::error::{Error, Result};
+use crate::operator::{CachedWeights, Form};
 use crate::par::{for_each_block, for_each_row, Par};
 
 /// The order in which [`Ic0`] eliminates the unknowns: it factorises P A P^T ~ L L^T and
@@ -201,6 +202,25 @@ impl Clone for Ic0 {
     }
 }
 
+/// A column index of an input matrix: sprs's `usize` or the cached weights' `u32`.
+trait Ix: Copy + Send + Sync {
+    fn ix(self) -> usize;
+}
+
+impl Ix for usize {
+    #[inline(always)]
+    fn ix(self) -> usize {
+        self
+    }
+}
+
+impl Ix for u32 {
+    #[inline(always)]
+    fn ix(self) -> usize {
+        self as usize
+    }
+}
+
 /// Rows of the pattern built by one rayon task.
 const PATTERN_BLOCK: usize = 4096;
 
@@ -264,6 +284,34 @@ impl Ic0 {
     /// Factorises `a` with the given options.
     pub fn with_options(a: &CsMat<f64>, options: &Ic0Options) -> Result<Self> {
         let mut f = Factoriser::new(a, options.ordering, options.fill, options.par)?;
+        let found = f.search(options.shift_hint)?;
+        Ok(f.finish(found))
+    }
+
+    /// Factorises the symmetric operator S held by cached weights ([`Form::Symmetric`])
+    /// with the given options, reading its CSR arrays in place: the same factor, bit for
+    /// bit, as [`Ic0::with_options`] on [`CachedWeights::to_csr`], without the copy into a
+    /// sprs matrix (0.26 s of a 2D N = 10^6 step, docs/benchmarks.md). An error for the
+    /// averaging form (A is not symmetric).
+    ///
+    /// [`Form::Symmetric`]: crate::operator::Form::Symmetric
+    pub fn from_weights(w: &CachedWeights, options: &Ic0Options) -> Result<Self> {
+        if w.form() != Form::Symmetric {
+            return Err(Error::invalid(
+                "matrix",
+                "incomplete Cholesky needs the symmetric form S, not the average A",
+            ));
+        }
+        let ip = w.offsets();
+        let mut f = Factoriser::from_rows(
+            ip.len() - 1,
+            ip,
+            w.indices(),
+            w.values(),
+            options.ordering,
+            options.fill,
+            options.par,
+        )?;
         let found = f.search(options.shift_hint)?;
         Ok(f.finish(found))
     }
@@ -439,16 +487,36 @@ fn check_threshold(threshold: f64) -> Result<()> {
 
 impl Factoriser {
     fn new(a: &CsMat<f64>, ordering: Ic0Ordering, fill: IcFill, par: Par) -> Result<Self> {
-        let n = a.rows();
-        if a.cols() != n {
+        if a.cols() != a.rows() {
             return Err(Error::invalid("matrix", "must be square"));
         }
+        // A symmetric matrix is its own transpose: a CSC matrix's outer slices are its rows.
+        let ip = a.indptr();
+        Self::from_rows(
+            a.rows(),
+            ip.raw_storage(),
+            a.indices(),
+            a.data(),
+            ordering,
+            fill,
+            par,
+        )
+    }
+
+    /// From the rows of a symmetric matrix: offsets `ip` (n + 1, possibly not starting at
+    /// zero), column indices `ind` and values `val`.
+    fn from_rows<I: Ix>(
+        n: usize,
+        ip: &[usize],
+        ind: &[I],
+        val: &[f64],
+        ordering: Ic0Ordering,
+        fill: IcFill,
+        par: Par,
+    ) -> Result<Self> {
         if u32::try_from(n).is_err() {
             return Err(Error::invalid("matrix", "IC(0) takes fewer than 2^32 rows"));
         }
-        // A symmetric matrix is its own transpose: a CSC matrix's outer slices are its rows.
-        let (ip, ind, val) = (a.indptr(), a.indices(), a.data());
-        let ip = ip.raw_storage();
         let mut split = vec![0];
         let perm = match ordering {
             Ic0Ordering::Natural => None,
@@ -493,7 +561,8 @@ impl Factoriser {
                 let mut d = 0.0;
                 row.clear();
                 for q in lo..hi {
-                    let j = inv.as_ref().map_or(ind[q], |v| v[ind[q]]);
+                    let j = ind[q].ix();
+                    let j = inv.as_ref().map_or(j, |v| v[j]);
                     if j < i {
                         row.push((j as u32, val[q]));
                     } else if j == i {
@@ -714,11 +783,11 @@ struct Adjacency {
 }
 
 impl Adjacency {
-    fn new(
+    fn new<I: Ix>(
         par: Par,
         n: usize,
         ip: &[usize],
-        ind: &[usize],
+        ind: &[I],
         perm: Option<&[usize]>,
         inv: Option<&[usize]>,
     ) -> Self {
@@ -732,7 +801,7 @@ impl Adjacency {
                 cols.extend(
                     ind[ip[old] - o..ip[old + 1] - o]
                         .iter()
-                        .map(|&j| inv.map_or(j, |v| v[j]) as u32),
+                        .map(|&j| inv.map_or(j.ix(), |v| v[j.ix()]) as u32),
                 );
                 cols[start..].sort_unstable();
                 ends.push(cols.len());
@@ -959,11 +1028,11 @@ fn factor_rows(
 }
 
 /// Whether each row's strongest normalised coupling reaches `threshold`.
-fn strong_rows(
+fn strong_rows<I: Ix>(
     par: Par,
     n: usize,
     ip: &[usize],
-    ind: &[usize],
+    ind: &[I],
     val: &[f64],
     threshold: f64,
 ) -> Vec<bool> {
@@ -971,25 +1040,25 @@ fn strong_rows(
     let diag = map_rows(par, n, |i| {
         (ip[i] - o..ip[i + 1] - o)
             .rev()
-            .find(|&q| ind[q] == i)
+            .find(|&q| ind[q].ix() == i)
             .map_or(0.0, |q| val[q])
     });
     // a_ij >= t sqrt(a_ii a_jj)  <=>  a_ij^2 >= t^2 a_ii a_jj (a_ij > 0): no square roots.
     let t2 = threshold * threshold;
     map_rows(par, n, |i| {
         (ip[i] - o..ip[i + 1] - o).any(|q| {
-            let j = ind[q];
+            let j = ind[q].ix();
             j != i && val[q] > 0.0 && val[q] * val[q] >= t2 * diag[i] * diag[j]
         })
     })
 }
 
 /// The rows with a normalised coupling >= `threshold` first, each group in the natural order.
-fn strong_first(
+fn strong_first<I: Ix>(
     par: Par,
     n: usize,
     ip: &[usize],
-    ind: &[usize],
+    ind: &[I],
     val: &[f64],
     threshold: f64,
 ) -> Vec<usize> {
@@ -1002,12 +1071,12 @@ fn strong_first(
 /// Separator rows of the parts `part`: those coupled to a row of a later part. Interiors of
 /// different parts are then never coupled (of two coupled rows the one in the earlier part
 /// is a separator row), and each boundary between two parts costs one side only.
-fn separator(par: Par, n: usize, ip: &[usize], ind: &[usize], part: &[u32]) -> Vec<bool> {
+fn separator<I: Ix>(par: Par, n: usize, ip: &[usize], ind: &[I], part: &[u32]) -> Vec<bool> {
     let o = ip[0];
     map_rows(par, n, |i| {
         ind[ip[i] - o..ip[i + 1] - o]
             .iter()
-            .any(|&j| part[j] > part[i])
+            .any(|&j| part[j.ix()] > part[i])
     })
 }
 
@@ -1019,11 +1088,11 @@ fn separator(par: Par, n: usize, ip: &[usize], ind: &[usize], part: &[u32]) -> V
 /// (docs/solvers.md §5): at N = 10^5 (8 parts) this order takes 15 CG iterations where
 /// strong-first takes 14, the whole separator last 18, and the strong separator rows after
 /// the strong interior rows need a shift (33).
-fn partitioned(
+fn partitioned<I: Ix>(
     par: Par,
     n: usize,
     ip: &[usize],
-    ind: &[usize],
+    ind: &[I],
     val: &[f64],
     parts: usize,
     threshold: f64,
@@ -1071,7 +1140,7 @@ fn partitioned(
 
 /// A breadth-first order of the rows, each component from the last row reached by a first
 /// breadth-first search from its lowest row (a cheap stand-in for a peripheral row).
-fn bfs_order(n: usize, ip: &[usize], ind: &[usize]) -> Vec<usize> {
+fn bfs_order<I: Ix>(n: usize, ip: &[usize], ind: &[I]) -> Vec<usize> {
     let o = ip[0];
     let mut seen = vec![false; n];
     let mut order = Vec::with_capacity(n);
@@ -1083,7 +1152,7 @@ fn bfs_order(n: usize, ip: &[usize], ind: &[usize]) -> Vec<usize> {
         while head < order.len() {
             let i = order[head];
             head += 1;
-            for &j in &ind[ip[i] - o..ip[i + 1] - o] {
+            for j in ind[ip[i] - o..ip[i + 1] - o].iter().map(|j| j.ix()) {
                 if !seen[j] {
                     seen[j] = true;
                     order.push(j);
@@ -1108,7 +1177,7 @@ fn bfs_order(n: usize, ip: &[usize], ind: &[usize]) -> Vec<usize> {
 }
 
 /// Reverse Cuthill-McKee: new index -> old index.
-fn rcm(n: usize, ip: &[usize], ind: &[usize]) -> Vec<usize> {
+fn rcm<I: Ix>(n: usize, ip: &[usize], ind: &[I]) -> Vec<usize> {
     let o = ip[0];
     let degree = |i: usize| ip[i + 1] - ip[i];
     let mut order = Vec::with_capacity(n);
@@ -1124,7 +1193,7 @@ fn rcm(n: usize, ip: &[usize], ind: &[usize]) -> Vec<usize> {
         while head < touched.len() {
             let i = touched[head];
             head += 1;
-            for &j in &ind[ip[i] - o..ip[i + 1] - o] {
+            for j in ind[ip[i] - o..ip[i + 1] - o].iter().map(|j| j.ix()) {
                 if level[j] == usize::MAX {
                     level[j] = level[i] + 1;
                     touched.push(j);
@@ -1171,7 +1240,7 @@ fn rcm(n: usize, ip: &[usize], ind: &[usize]) -> Vec<usize> {
             nbrs.extend(
                 ind[ip[i] - o..ip[i + 1] - o]
                     .iter()
-                    .copied()
+                    .map(|j| j.ix())
                     .filter(|&j| !seen[j]),
             );
             nbrs.sort_unstable_by_key(|&j| (degree(j), j));

@@ -122,6 +122,20 @@ pub struct PrecondSettings {
 }
 
 impl PrecondSettings {
+    /// The options of incomplete Cholesky with `fill` (`ic0` or `ic1`) these settings ask
+    /// for: the ordering of that fill, the shift hint, and `par`.
+    pub fn ic_options(&self, fill: IcFill, par: Par) -> Ic0Options {
+        Ic0Options {
+            ordering: match fill {
+                IcFill::Zero => self.ic0_ordering,
+                IcFill::Level1 => self.ic1_ordering,
+            },
+            fill,
+            shift_hint: self.ic0_shift_hint,
+            par,
+        }
+    }
+
     /// The overlap of block Jacobi these settings ask for.
     pub fn overlap(&self) -> Overlap {
         Overlap {
@@ -163,21 +177,11 @@ pub fn build(
         PrecondKind::Ssor => Box::new(Ssor::new(pmat, settings.ssor_omega)?),
         PrecondKind::Ic0 => Box::new(Ic0::with_options(
             pmat,
-            &Ic0Options {
-                ordering: settings.ic0_ordering,
-                fill: IcFill::Zero,
-                shift_hint: settings.ic0_shift_hint,
-                par,
-            },
+            &settings.ic_options(IcFill::Zero, par),
         )?),
         PrecondKind::Ic1 => Box::new(Ic0::with_options(
             pmat,
-            &Ic0Options {
-                ordering: settings.ic1_ordering,
-                fill: IcFill::Level1,
-                shift_hint: settings.ic0_shift_hint,
-                par,
-            },
+            &settings.ic_options(IcFill::Level1, par),
         )?),
         PrecondKind::Ilu0 => Box::new(Ilu0::new(pmat)?),
         PrecondKind::Chebyshev => {
