@@ -252,3 +252,16 @@ fn utc_dates_are_formatted() {
     assert_eq!(stages::fmt_count(250_000), "25e4");
     assert_eq!(stages::fmt_count(123), "123");
 }
+
+#[test]
+fn stolen_cpu_time_is_a_share_of_the_ticks_between_two_readings() {
+    use lmc_sph::bench::report::steal_percent;
+    assert_eq!(steal_percent(Some((10, 100)), Some((20, 200))), Some(10.0));
+    assert_eq!(steal_percent(Some((10, 100)), Some((10, 300))), Some(0.0));
+    // No time passed, or a reading missing: no figure rather than a NaN or a panic.
+    assert_eq!(steal_percent(Some((10, 100)), Some((10, 100))), None);
+    assert_eq!(steal_percent(None, Some((10, 100))), None);
+    if let Some((steal, total)) = lmc_sph::bench::report::cpu_ticks() {
+        assert!(steal <= total);
+    }
+}

@@ -217,6 +217,7 @@ pub fn run(plan: &Plan, progress: &mut dyn FnMut(&str)) -> Result<Report> {
         .map(|&t| pool(t).map(|p| (t, p)))
         .collect::<Result<_>>()?;
     let start = std::time::Instant::now();
+    let ticks = report::cpu_ticks();
     let mut report = Report::new(plan);
     for (t, p) in &pools {
         progress(&format!("triad, {t} thread(s)"));
@@ -233,6 +234,7 @@ pub fn run(plan: &Plan, progress: &mut dyn FnMut(&str)) -> Result<Report> {
     }
     report.peak_rss_bytes = report::peak_rss_bytes();
     report.machine.load_at_end = report::load_average();
+    report.machine.steal_percent = report::steal_percent(ticks, report::cpu_ticks());
     report.wall_seconds = start.elapsed().as_secs_f64();
     Ok(report)
 }

@@ -24,6 +24,11 @@ pub struct Machine {
     pub load_at_start: String,
     /// The same when it was finished.
     pub load_at_end: String,
+    /// The share of the machine's CPU time the hypervisor gave to others while the report
+    /// ran (the `steal` of `/proc/stat`, percent of all CPU time); `None` where unreadable.
+    /// On a shared VM this, not the load average, says when the timings are pessimistic.
+    #[serde(default)]
+    pub steal_percent: Option<f64>,
 }
 
 impl Machine {
@@ -58,8 +63,30 @@ impl Machine {
             memory_bytes,
             load_at_start: load_average(),
             load_at_end: String::new(),
+            steal_percent: None,
         }
     }
+}
+
+/// The `cpu` line of `/proc/stat`: (steal, total) in clock ticks.
+pub fn cpu_ticks() -> Option<(u64, u64)> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let line = stat.lines().find(|l| l.starts_with("cpu "))?;
+    let fields: Vec<u64> = line
+        .split_whitespace()
+        .skip(1)
+        .map(|f| f.parse().ok())
+        .collect::<Option<_>>()?;
+    // user nice system idle iowait irq softirq steal [guest guest_nice, counted in user].
+    let steal = *fields.get(7)?;
+    let total = fields.iter().take(8).sum();
+    Some((steal, total))
+}
+
+/// Percent of the CPU time between two [`cpu_ticks`] readings that was stolen.
+pub fn steal_percent(start: Option<(u64, u64)>, end: Option<(u64, u64)>) -> Option<f64> {
+    let ((s0, t0), (s1, t1)) = (start?, end?);
+    (t1 > t0).then(|| 100.0 * s1.saturating_sub(s0) as f64 / (t1 - t0) as f64)
 }
 
 /// `/proc/loadavg`'s first three fields.
@@ -298,8 +325,13 @@ impl Report {
         let _ = writeln!(
             s,
             "- **Load average** (1, 5, 15 min): {} at the start, {} at the end (the machine is \
-             shared: a load above the thread count means the timings are pessimistic)",
-            m.load_at_start, m.load_at_end
+             shared: a load above the thread count means the timings are pessimistic){}",
+            m.load_at_start,
+            m.load_at_end,
+            m.steal_percent.map_or(String::new(), |p| format!(
+                "; CPU time stolen by the hypervisor during the run: {p:.1} % (others' work \
+                 on the host: above a few percent the timings are pessimistic and noisy)"
+            ))
         );
         let _ = writeln!(s, "- **Date:** {}", self.date);
         let _ = writeln!(s, "- **Command:** `{}`", self.command);
