@@ -94,6 +94,9 @@ pub const MAX_ITER: usize = 20_000;
 /// keeping costs, and it costs hundreds of iterations (docs/benchmarks-notes.md), so the
 /// solve stops here and the report shows a lower bound.
 pub const KEPT_MAX_ITER: usize = 60;
+/// The largest 3D N at which the kept preconditioner is measured: at 3D N = 10^6 its capped
+/// solve alone takes a minute, and N = 10^5 shows the same.
+pub const KEPT_3D_MAX_N: usize = 100_000;
 
 /// The previous step of a case: the configuration the measured step starts from.
 #[derive(Clone, Debug)]
@@ -365,7 +368,7 @@ pub struct StepResult {
     /// Wall time of a standard step: the configuration (tree, lists, density).
     pub standard_step_seconds: f64,
     /// The same step with the previous step's preconditioner kept (for the kind the previous
-    /// step used: ic1 in 2D, ic0 in 3D; `None` for the others).
+    /// step used: ic1 in 2D, ic0 in 3D up to [`KEPT_3D_MAX_N`]; `None` for the others).
     #[serde(default)]
     pub kept: Option<KeptResult>,
     /// The time step between the previous and this step (0 in reports from before it was
@@ -462,7 +465,7 @@ pub fn measure_step<const D: usize>(
     drop(pc);
     // Timed after the fresh step (whose configuration and weights are dropped first, so
     // that both see the same memory), on the same particles.
-    let (kept, config, s) = if kind == prep.kept_kind() {
+    let (kept, config, s) = if kind == prep.kept_kind() && (D == 2 || case.n <= KEPT_3D_MAX_N) {
         drop(s);
         drop(config);
         let mut x = prep.xdot_prev.clone();
