@@ -213,8 +213,8 @@ fn velocity<const D: usize>(pos: &[[f64; D]]) -> Vec<f64> {
 
 /// The order of ic1 in the steps: index ranges (slabs of the Morton-ordered particles)
 /// factorised and solved in parallel, natural order within each, so that the preconditioner
-/// uses both threads (docs/solvers.md §5: the same iterations as the natural order at 10^5,
-/// one more at 10^6, and an application 1.6 times as fast on 2 threads).
+/// uses both threads (docs/solvers.md §5, IC(1): the same iterations as the natural order
+/// at 10^5, one more at 10^6, and an application 1.6 times as fast on 2 threads).
 pub const IC1_ORDERING: Ic0Ordering = Ic0Ordering::Partitioned {
     parts: 0,
     threshold: 1.0,
