@@ -229,14 +229,10 @@ fn build_pc<const D: usize>(
     kind: PrecondKind,
     shift_hint: Option<f64>,
 ) -> Result<Box<dyn Preconditioner + Send>> {
-    let settings = PrecondSettings {
-        ic0_shift_hint: shift_hint,
-        ic1_ordering: IC1_ORDERING,
-        ..Default::default()
-    };
     if matches!(kind, PrecondKind::Ic0 | PrecondKind::Ic1) {
         return Ok(Box::new(build_ic(weights, kind, shift_hint)?));
     }
+    let settings = step_settings(shift_hint);
     let pmat = weights.to_csr();
     let blocks =
         (kind == PrecondKind::BlockJacobi).then(|| config.spatial_blocks(settings.block_size));
@@ -250,12 +246,20 @@ fn build_ic(weights: &CachedWeights, kind: PrecondKind, shift_hint: Option<f64>)
         PrecondKind::Ic1 => IcFill::Level1,
         _ => return Err(Error::invalid("preconditioner", format!("{kind} is no IC"))),
     };
-    let settings = PrecondSettings {
+    Ic0::from_weights(
+        weights,
+        &step_settings(shift_hint).ic_options(fill, Par::Rayon),
+    )
+}
+
+/// The preconditioner settings of a step: the defaults, ic1 in [`IC1_ORDERING`], and IC's
+/// shift search starting from `shift_hint`.
+fn step_settings(shift_hint: Option<f64>) -> PrecondSettings {
+    PrecondSettings {
         ic0_shift_hint: shift_hint,
         ic1_ordering: IC1_ORDERING,
         ..Default::default()
-    };
-    Ic0::from_weights(weights, &settings.ic_options(fill, Par::Rayon))
+    }
 }
 
 /// CG on S xdot = b (b_i = m_i rho_i v_i), stopping on ||v - A xdot|| / ||v|| <= [`RTOL`];

@@ -293,8 +293,6 @@ impl Ic0 {
     /// bit, as [`Ic0::with_options`] on [`CachedWeights::to_csr`], without the copy into a
     /// sprs matrix (0.26 s of a 2D N = 10^6 step, docs/benchmarks.md). An error for the
     /// averaging form (A is not symmetric).
-    ///
-    /// [`Form::Symmetric`]: crate::operator::Form::Symmetric
     pub fn from_weights(w: &CachedWeights, options: &Ic0Options) -> Result<Self> {
         if w.form() != Form::Symmetric {
             return Err(Error::invalid(
