@@ -466,12 +466,12 @@ impl Report {
                     r.threads,
                     r.precond,
                     r.dt,
-                    if k.converged { "" } else { "> " },
+                    k.bound(),
                     k.iterations,
                     r.iterations,
                     ms(k.solve_seconds),
                     k.true_residual,
-                    if k.converged { "" } else { "> " },
+                    k.bound(),
                     ms(k.step_seconds),
                     k.step_seconds / r.standard_step_seconds,
                     if k.converged { "" } else { " (lower bound)" }
@@ -657,11 +657,11 @@ impl Report {
                         .and_then(|c| self.step(&c, hi, "ic1"))
                         .and_then(|r| r.kept.map(|k| (r, k)))
                         .map_or(String::new(), |(r, k)| format!(
-                            "; keeping the previous step's ic1 instead is no way round: {}{} \
-                             iterations, {}{:.1}×",
-                            if k.converged { "" } else { "> " },
+                            "; with the previous step's ic1 kept instead: {}{} iterations, \
+                             {}{:.1}×",
+                            k.bound(),
                             k.iterations,
-                            if k.converged { "" } else { "> " },
+                            k.bound(),
                             k.step_seconds / r.standard_step_seconds,
                         ))
                 )),

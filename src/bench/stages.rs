@@ -397,6 +397,18 @@ pub struct KeptResult {
     pub true_residual: f64,
 }
 
+impl KeptResult {
+    /// `"> "` when the solve stopped at [`KEPT_MAX_ITER`] (its figures are lower bounds),
+    /// `""` when it converged.
+    pub fn bound(&self) -> &'static str {
+        if self.converged {
+            ""
+        } else {
+            "> "
+        }
+    }
+}
+
 impl StepResult {
     /// Mass-conserving step over standard step.
     pub fn overhead(&self) -> f64 {
