@@ -221,6 +221,9 @@ impl Ix for u32 {
     }
 }
 
+/// A pattern task's scratch: the stamps, the dense row of A's values, the row's columns.
+type Scratch = (Vec<u32>, Vec<f64>, Vec<u32>);
+
 /// Rows of the pattern built by one rayon task.
 const PATTERN_BLOCK: usize = 4096;
 
@@ -230,6 +233,49 @@ fn map_rows<T: Send>(par: Par, n: usize, f: impl Fn(usize) -> T + Sync + Send) -
         Par::Seq => (0..n).map(f).collect(),
         Par::Rayon => (0..n).into_par_iter().map(f).collect(),
     }
+}
+
+/// The rows built in blocks, joined in order: the offsets (from 0), and each array of the
+/// blocks concatenated. The copies run in parallel for [`Par::Rayon`], each block to its own
+/// place (so the result does not depend on the threads): on fresh memory their page faults
+/// cost more than the copying, and the threads share them.
+fn join_blocks<T: Copy + Default + Send + Sync>(
+    par: Par,
+    blocks: &[(Vec<usize>, Vec<T>)],
+) -> (Vec<usize>, Vec<T>) {
+    let total = blocks.iter().map(|b| b.1.len()).sum();
+    let mut offsets = Vec::with_capacity(blocks.iter().map(|b| b.0.len()).sum::<usize>() + 1);
+    offsets.push(0);
+    let mut at = 0;
+    for (ends, c) in blocks {
+        offsets.extend(ends.iter().map(|e| at + e));
+        at += c.len();
+    }
+    (offsets, concat(par, blocks.iter().map(|b| &b.1[..]), total))
+}
+
+/// The slices of `parts` (`total` entries in all) concatenated; copied in parallel for
+/// [`Par::Rayon`].
+fn concat<'a, T: Copy + Default + Send + Sync + 'a>(
+    par: Par,
+    parts: impl Iterator<Item = &'a [T]>,
+    total: usize,
+) -> Vec<T> {
+    let mut out = vec![T::default(); total];
+    let mut pairs = Vec::new();
+    let mut rest = &mut out[..];
+    for src in parts {
+        let (dst, tail) = rest.split_at_mut(src.len());
+        pairs.push((dst, src));
+        rest = tail;
+    }
+    match par {
+        Par::Seq => pairs.into_iter().for_each(|(d, s)| d.copy_from_slice(s)),
+        Par::Rayon => pairs
+            .into_par_iter()
+            .for_each(|(d, s)| d.copy_from_slice(s)),
+    }
+    out
 }
 
 /// The shift grid: no shift, one point a decade from 1e-6 to 1e-4 (below the smallest
@@ -549,10 +595,15 @@ impl Factoriser {
                 split[split.partition_point(|&e| e <= i) - 1]
             }
         };
-        let pattern = |(stamp, row): &mut (Vec<u32>, Vec<(u32, f64)>), b: usize| {
+        // Per task: `stamp[j] == i` marks column j as taken by row i; `dense[j]` holds A's
+        // value in row i's column j while row i is built (zero elsewhere and after it), so
+        // that only the column indices are sorted.
+        let pattern = |(stamp, dense, row): &mut Scratch, b: usize| {
             let rows = b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK);
             let mut ends = Vec::with_capacity(rows.len());
-            let (mut cols, mut base) = (Vec::new(), Vec::new());
+            // Room for A's lower triangle and as much fill again (no regrowth at ic1).
+            let room = rows.len() * (ip[n] - ip[0]).div_ceil(n.max(1));
+            let (mut cols, mut base) = (Vec::with_capacity(room), Vec::with_capacity(room));
             for i in rows {
                 let old = perm.as_ref().map_or(i, |p| p[i]);
                 let (lo, hi) = (ip[old] - ip[0], ip[old + 1] - ip[0]);
@@ -562,7 +613,8 @@ impl Factoriser {
                     let j = ind[q].ix();
                     let j = inv.as_ref().map_or(j, |v| v[j]);
                     if j < i {
-                        row.push((j as u32, val[q]));
+                        row.push(j as u32);
+                        dense[j] = val[q];
                     } else if j == i {
                         d = val[q];
                     }
@@ -570,40 +622,42 @@ impl Factoriser {
                 if let Some(adj) = &adj {
                     // Mark A's entries, then add j < i coupled to some k < j of row i.
                     stamp[i] = i as u32;
-                    for &(j, _) in row.iter() {
+                    for &j in row.iter() {
                         stamp[j as usize] = i as u32;
                     }
                     let own = own_start(i);
                     let a_lower = row.len();
                     for t in 0..a_lower {
-                        let k = row[t].0;
-                        let nb = adj.row(k as usize);
-                        let from = nb.partition_point(|&j| j <= k);
-                        for &j in nb[from..].iter().take_while(|&&j| (j as usize) < i) {
+                        let k = row[t];
+                        for &j in adj
+                            .upper(k as usize)
+                            .iter()
+                            .take_while(|&&j| (j as usize) < i)
+                        {
                             let ju = j as usize;
                             if stamp[ju] != i as u32 && (ju < first || ju >= own) {
                                 stamp[ju] = i as u32;
-                                row.push((j, 0.0));
+                                row.push(j);
                             }
                         }
                     }
                 }
-                row.sort_unstable_by_key(|e| e.0);
-                cols.extend(row.iter().map(|e| e.0));
-                base.extend(row.iter().map(|e| e.1));
+                row.sort_unstable();
+                cols.extend_from_slice(row);
+                base.extend(row.iter().map(|&j| std::mem::take(&mut dense[j as usize])));
                 cols.push(i as u32);
                 base.push(d);
                 ends.push(cols.len());
             }
             (ends, cols, base)
         };
-        let init = || {
+        let init = || -> Scratch {
             let stamp = if adj.is_some() {
                 vec![u32::MAX; n]
             } else {
                 Vec::new()
             };
-            (stamp, Vec::new())
+            (stamp, vec![0.0; n], Vec::new())
         };
         // Blocks of rows, in parallel, then joined in order (a block's rows do not depend on
         // the scratch it was built with).
@@ -618,18 +672,15 @@ impl Factoriser {
                 .map_init(init, pattern)
                 .collect(),
         };
-        let lower = blocks.iter().map(|b| b.1.len()).sum();
-        let mut offsets = Vec::with_capacity(n + 1);
-        let mut cols: Vec<u32> = Vec::with_capacity(lower);
-        let mut base = Vec::with_capacity(lower);
-        offsets.push(0);
-        for (ends, c, v) in blocks {
-            let at = cols.len();
-            offsets.extend(ends.iter().map(|e| at + e));
-            cols.extend_from_slice(&c);
-            base.extend_from_slice(&v);
-        }
+        let (blocks, values): (Vec<_>, Vec<_>) = blocks
+            .into_iter()
+            .map(|(ends, c, v)| ((ends, c), v))
+            .unzip();
+        let (offsets, cols) = join_blocks(par, &blocks);
+        drop(blocks);
         let len = cols.len();
+        let base = concat(par, values.iter().map(|v| &v[..]), len);
+        drop(values);
         let (a, b) = (split[0], split[split.len() - 1]);
         let mid = (a..b)
             .map(|i| {
@@ -658,7 +709,16 @@ impl Factoriser {
     /// its pivot.
     fn attempt(&mut self, alpha: f64) -> std::result::Result<(), (usize, f64)> {
         self.attempts += 1;
-        self.work.copy_from_slice(&self.base);
+        // In parallel: on the first attempt `work` is fresh memory, and its page faults are
+        // most of the copy's time.
+        match self.par {
+            Par::Seq => self.work.copy_from_slice(&self.base),
+            Par::Rayon => self
+                .work
+                .par_chunks_mut(1 << 16)
+                .zip(self.base.par_chunks(1 << 16))
+                .for_each(|(w, b)| w.copy_from_slice(b)),
+        }
         let pat = Pattern {
             offsets: &self.offsets,
             cols: &self.cols,
@@ -773,8 +833,9 @@ impl Factoriser {
     }
 }
 
-/// A's pattern in the elimination order: row i holds the new indices of the columns of row
-/// perm[i], sorted (the diagonal included).
+/// A's strictly upper pattern in the elimination order: row i holds the new indices above i
+/// of the columns of row perm[i], sorted (what the level-1 fill of a later row scans, with
+/// no search for where the row passes i).
 struct Adjacency {
     offsets: Vec<usize>,
     cols: Vec<u32>,
@@ -791,33 +852,28 @@ impl Adjacency {
     ) -> Self {
         let o = ip[0];
         let blocks = map_rows(par, n.div_ceil(PATTERN_BLOCK), |b| {
-            let mut cols = Vec::new();
-            let mut ends = Vec::new();
-            for i in b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK) {
+            let rows = b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK);
+            let mut cols = Vec::with_capacity(rows.len() * (ip[n] - o).div_ceil(2 * n.max(1)));
+            let mut ends = Vec::with_capacity(rows.len());
+            for i in rows {
                 let old = perm.map_or(i, |p| p[i]);
                 let start = cols.len();
                 cols.extend(
                     ind[ip[old] - o..ip[old + 1] - o]
                         .iter()
-                        .map(|&j| inv.map_or(j.ix(), |v| v[j.ix()]) as u32),
+                        .map(|&j| inv.map_or(j.ix(), |v| v[j.ix()]) as u32)
+                        .filter(|&j| j as usize > i),
                 );
                 cols[start..].sort_unstable();
                 ends.push(cols.len());
             }
             (ends, cols)
         });
-        let mut offsets = Vec::with_capacity(n + 1);
-        let mut cols = Vec::with_capacity(ip[n] - o);
-        offsets.push(0);
-        for (ends, c) in blocks {
-            let at = cols.len();
-            offsets.extend(ends.iter().map(|e| at + e));
-            cols.extend_from_slice(&c);
-        }
+        let (offsets, cols) = join_blocks(par, &blocks);
         Adjacency { offsets, cols }
     }
 
-    fn row(&self, i: usize) -> &[u32] {
+    fn upper(&self, i: usize) -> &[u32] {
         &self.cols[self.offsets[i]..self.offsets[i + 1]]
     }
 }
