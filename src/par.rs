@@ -54,3 +54,27 @@ where
         }
     });
 }
+
+/// The slices of `parts` (`total` entries in all) concatenated; copied in parallel for
+/// [`Par::Rayon`].
+pub(crate) fn concat<'a, T: Copy + Default + Send + Sync + 'a>(
+    par: Par,
+    parts: impl Iterator<Item = &'a [T]>,
+    total: usize,
+) -> Vec<T> {
+    let mut out = vec![T::default(); total];
+    let mut pairs = Vec::new();
+    let mut rest = &mut out[..];
+    for src in parts {
+        let (dst, tail) = rest.split_at_mut(src.len());
+        pairs.push((dst, src));
+        rest = tail;
+    }
+    match par {
+        Par::Seq => pairs.into_iter().for_each(|(d, s)| d.copy_from_slice(s)),
+        Par::Rayon => pairs
+            .into_par_iter()
+            .for_each(|(d, s)| d.copy_from_slice(s)),
+    }
+    out
+}

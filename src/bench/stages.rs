@@ -738,7 +738,8 @@ impl MemoryRow {
 ///   (particles, tree, lists), the weights, the factor `pc` (named, with `factor_nnz` stored
 ///   entries: 8 per offset, 12 per entry, the same again for the values of a failed shift
 ///   attempt, 8 per row of scatter), the CG workspace (4 blocks of N D) and the vectors v, x,
-///   b, weights. The factor is built from the weights in place: no sprs copy.
+///   b, weights. The weights add only their values (8 per nnz) to the lists (they share
+///   their offsets and indices), and the factor is built from them in place: no sprs copy.
 pub fn memory_rows(
     case: Case,
     nnz: usize,
@@ -765,7 +766,7 @@ pub fn memory_rows(
         ("sprs-spmv", sprs),
         (
             step.as_str(),
-            particles + tree + lists + weights_bytes + factor + workspace + vectors,
+            particles + tree + lists + 8 * nnz + factor + workspace + vectors,
         ),
     ];
     rows.into_iter()

@@ -1,3 +1,5 @@
+use std::sync::Arc;
+
 use rayon::prelude::*;
 
 use super::{interacts, NeighbourSearch};
@@ -9,10 +11,11 @@ use crate::particles::Particles;
 /// Neighbour lists in CSR form: the neighbours of particle i (itself included) are
 /// `indices[offsets[i]..offsets[i + 1]]`, sorted ascending. Kept for the life of one
 /// configuration; sorted rows make every sum over neighbours independent of the search used.
+/// The arrays are shared, not copied, with the cached weights built on them.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct NeighbourList {
-    offsets: Vec<usize>,
-    indices: Vec<u32>,
+    offsets: Arc<Vec<usize>>,
+    indices: Arc<Vec<u32>>,
 }
 
 impl NeighbourList {
@@ -42,15 +45,18 @@ impl NeighbourList {
         };
         let total = parts.iter().map(|p| p.1.len()).sum();
         let mut offsets = Vec::with_capacity(n + 1);
-        let mut indices = Vec::with_capacity(total);
         offsets.push(0);
-        for (counts, idx) in parts {
+        for (counts, _) in &parts {
             for c in counts {
                 offsets.push(offsets.last().unwrap() + c);
             }
-            indices.extend_from_slice(&idx);
         }
-        NeighbourList { offsets, indices }
+        // Joined in parallel: the page faults of the fresh array are shared by the threads.
+        let indices = crate::par::concat(par, parts.iter().map(|p| &p.1[..]), total);
+        NeighbourList {
+            offsets: Arc::new(offsets),
+            indices: Arc::new(indices),
+        }
     }
 
     /// Number of particles (rows).
@@ -82,6 +88,11 @@ impl NeighbourList {
     /// Column indices, row after row.
     pub fn indices(&self) -> &[u32] {
         &self.indices
+    }
+
+    /// The offsets and indices themselves, shared (for [`crate::operator::CachedWeights`]).
+    pub(crate) fn shared(&self) -> (Arc<Vec<usize>>, Arc<Vec<u32>>) {
+        (Arc::clone(&self.offsets), Arc::clone(&self.indices))
     }
 
     /// (min, mean, max) neighbours per particle, self included.

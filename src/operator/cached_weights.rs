@@ -1,3 +1,5 @@
+use std::sync::Arc;
+
 use super::pair::{dispatch, Shape, Visit};
 use super::{check_shapes, Form, LinearOperator};
 use crate::configuration::Configuration;
@@ -5,11 +7,12 @@ use crate::par::{for_each_row, Par, ROW_CHUNK};
 
 /// The operator's coefficients stored once per configuration in CSR form with u32 column
 /// indices: `a_ij = m_j W_ij / rho_i` (average) or `s_ij = m_i m_j W_ij` (symmetric).
-/// An application is one sparse product; it owns its data and outlives the configuration.
+/// An application is one sparse product; it outlives the configuration. The offsets and
+/// column indices are the configuration's neighbour lists, shared rather than copied.
 #[derive(Clone, Debug)]
 pub struct CachedWeights {
-    offsets: Vec<usize>,
-    indices: Vec<u32>,
+    offsets: Arc<Vec<usize>>,
+    indices: Arc<Vec<u32>>,
     values: Vec<f64>,
     form: Form,
     par: Par,
@@ -38,9 +41,10 @@ impl CachedWeights {
                 wide,
             },
         );
+        let (offsets, indices) = list.shared();
         CachedWeights {
-            offsets: list.offsets().to_vec(),
-            indices: list.indices().to_vec(),
+            offsets,
+            indices,
             values,
             form,
             par: config.par(),
@@ -52,7 +56,7 @@ impl CachedWeights {
         let n = self.offsets.len() - 1;
         sprs::CsMat::new(
             (n, n),
-            self.offsets.clone(),
+            self.offsets.to_vec(),
             self.indices.iter().map(|&j| j as usize).collect(),
             self.values.clone(),
         )
@@ -78,7 +82,8 @@ impl CachedWeights {
         &self.values
     }
 
-    /// Bytes held by the matrix (what one application streams, besides the vectors).
+    /// Bytes of the matrix: what one application streams besides the vectors (the offsets
+    /// and indices among them, although they are the neighbour lists' own).
     pub fn memory_bytes(&self) -> usize {
         self.offsets.len() * std::mem::size_of::<usize>()
             + self.indices.len() * std::mem::size_of::<u32>()

@@ -8,7 +8,7 @@ use sprs::CsMat;
 use super::Preconditioner;
 use crate::error::{Error, Result};
 use crate::operator::{CachedWeights, Form};
-use crate::par::{for_each_block, for_each_row, Par};
+use crate::par::{concat, for_each_block, for_each_row, Par};
 
 /// The order in which [`Ic0`] eliminates the unknowns: it factorises P A P^T ~ L L^T and
 /// applies P^T L^-T L^-1 P.
@@ -252,30 +252,6 @@ fn join_blocks<T: Copy + Default + Send + Sync>(
         at += c.len();
     }
     (offsets, concat(par, blocks.iter().map(|b| &b.1[..]), total))
-}
-
-/// The slices of `parts` (`total` entries in all) concatenated; copied in parallel for
-/// [`Par::Rayon`].
-fn concat<'a, T: Copy + Default + Send + Sync + 'a>(
-    par: Par,
-    parts: impl Iterator<Item = &'a [T]>,
-    total: usize,
-) -> Vec<T> {
-    let mut out = vec![T::default(); total];
-    let mut pairs = Vec::new();
-    let mut rest = &mut out[..];
-    for src in parts {
-        let (dst, tail) = rest.split_at_mut(src.len());
-        pairs.push((dst, src));
-        rest = tail;
-    }
-    match par {
-        Par::Seq => pairs.into_iter().for_each(|(d, s)| d.copy_from_slice(s)),
-        Par::Rayon => pairs
-            .into_par_iter()
-            .for_each(|(d, s)| d.copy_from_slice(s)),
-    }
-    out
 }
 
 /// The shift grid: no shift, one point a decade from 1e-6 to 1e-4 (below the smallest
