@@ -10,6 +10,7 @@ fn tiny_plan(dim: usize, threads: Vec<usize>) -> Plan {
     plan.triad_len = 1 << 16;
     plan.triad_reps = 1;
     plan.app_reps = 1;
+    plan.rep_budget = 0.0;
     plan.stage_reps = 1;
     plan
 }

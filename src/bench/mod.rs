@@ -41,6 +41,9 @@ pub struct Plan {
     pub triad_reps: usize,
     /// Repetitions of applications (best kept); 0 picks by size.
     pub app_reps: usize,
+    /// Seconds over which the triad and each application are repeated after their minimum
+    /// repetitions ([`stages::best_within`]): a cheap application is sampled many times.
+    pub rep_budget: f64,
     /// Repetitions of the cheap stages (tree, lists, density, standard step); 0 picks by size.
     pub stage_reps: usize,
     /// Block Jacobi is measured beside ic0 up to this N (its solves are ~5x longer).
@@ -140,6 +143,7 @@ impl Plan {
             triad_len: 16 << 20,
             triad_reps: if quick { 3 } else { 5 },
             app_reps: 0,
+            rep_budget: if quick { 0.1 } else { 0.4 },
             stage_reps: 0,
             block_jacobi_max_n: if quick { 10_000 } else { 100_000 },
             quick,
@@ -223,7 +227,7 @@ pub fn run(plan: &Plan, progress: &mut dyn FnMut(&str)) -> Result<Report> {
         progress(&format!("triad, {t} thread(s)"));
         report
             .triad
-            .push(p.install(|| triad::triad(plan.triad_len, plan.triad_reps, *t)));
+            .push(p.install(|| triad::triad(plan.triad_len, plan.triad_reps, plan.rep_budget, *t)));
     }
     for case in &plan.cases {
         match case.dim {
@@ -291,8 +295,9 @@ fn run_case<const D: usize>(
                     // The applications still run here, on the configuration of the last step.
                     if let Some((config, s)) = &kept {
                         progress(&format!("{}: applications, {t} thread(s)", case.label()));
-                        let apps: Vec<AppResult> =
-                            p.install(|| stages::measure_applications(config, s, *t, app_reps));
+                        let apps: Vec<AppResult> = p.install(|| {
+                            stages::measure_applications(config, s, *t, app_reps, plan.rep_budget)
+                        });
                         report.apps.extend(apps.into_iter().map(|mut a| {
                             a.case = case;
                             a
@@ -319,14 +324,18 @@ fn run_case<const D: usize>(
                     memory_done = true;
                 }
                 progress(&format!("{}: applications, {t} thread(s)", case.label()));
-                let apps = p.install(|| stages::measure_applications(&config, &s, *t, app_reps));
+                let apps = p.install(|| {
+                    stages::measure_applications(&config, &s, *t, app_reps, plan.rep_budget)
+                });
                 report.apps.extend(apps.into_iter().map(|mut a| {
                     a.case = case;
                     a
                 }));
                 if D == 2 && case.n >= 100_000 && *t == max_threads {
                     progress(&format!("{}: particle order, {t} thread(s)", case.label()));
-                    let rows = p.install(|| stages::measure_order(case, &config, *t, app_reps))?;
+                    let rows = p.install(|| {
+                        stages::measure_order(case, &config, *t, app_reps, plan.rep_budget)
+                    })?;
                     report.apps.extend(rows);
                 }
                 kept = Some((config, s));

@@ -169,6 +169,9 @@ pub struct Report {
     pub wall_seconds: f64,
     /// A markdown section from elsewhere (the scipy peer comparison), included verbatim.
     pub peer: Option<String>,
+    /// The plan's [`Plan::rep_budget`] (0 in reports from before it existed).
+    #[serde(default)]
+    pub rep_budget: f64,
 }
 
 fn ms(s: f64) -> String {
@@ -199,6 +202,7 @@ impl Report {
             peak_rss_bytes: None,
             wall_seconds: 0.0,
             peer: None,
+            rep_budget: plan.rep_budget,
         }
     }
 
@@ -482,7 +486,10 @@ impl Report {
         let _ = writeln!(s, "\n## 3. One operator application per strategy\n");
         let _ = writeln!(
             s,
-            "Time of the fastest application; `Mpairs/s` = nnz / time; `GB/s` = bytes moved / \
+            "Time of the fastest application (`best of`: how many were timed: at least the \
+             plan's minimum, then more until {budget} s were spent, at most {max} (\
+             `stages::best_within`; `–` in reports from before it was recorded); \
+             `Mpairs/s` = nnz / time; `GB/s` = bytes moved / \
              time under the byte model (cached weights: 12 B per nnz (f64 value + u32 index) + \
              8 B per row offset + x and y, 8 B per entry each; sprs: 16 B per nnz (usize \
              indices); cached neighbours: 4 B per nnz + offsets + positions, mass, h, density + \
@@ -497,13 +504,15 @@ impl Report {
              would leave them), the configuration rebuilt; `…, shuffled + Morton`: those \
              renumbered along a Morton curve (`neighbours::morton_order`); their `× cw` is \
              against cached weights in the bench's own order (Morton in 2D, so `shuffled + \
-             Morton` is nearly that order again).\n"
+             Morton` is nearly that order again).\n",
+            budget = self.rep_budget,
+            max = crate::bench::stages::MAX_REPS,
         );
         let _ = writeln!(
             s,
-            "| case | thr | strategy | cols | ms | Mpairs/s | GB/s | % triad | × cw |"
+            "| case | thr | strategy | cols | best of | ms | Mpairs/s | GB/s | % triad | × cw |"
         );
-        let _ = writeln!(s, "|---|---:|---|---:|---:|---:|---:|---:|---:|");
+        let _ = writeln!(s, "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|");
         for a in &self.apps {
             let triad = self.triad_gbps(a.threads).unwrap_or(f64::NAN);
             let cw = self
@@ -511,11 +520,16 @@ impl Report {
                 .map_or(f64::NAN, |c| a.seconds / c.seconds);
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} | {:.0} | {:.2} | {:.0} | {:.2} |",
+                "| {} | {} | {} | {} | {} | {} | {:.0} | {:.2} | {:.0} | {:.2} |",
                 a.case.label(),
                 a.threads,
                 a.strategy,
                 a.ncols,
+                if a.reps == 0 {
+                    "–".to_string()
+                } else {
+                    a.reps.to_string()
+                },
                 ms(a.seconds),
                 a.interactions_per_second() / 1e6,
                 a.gbytes_per_second(),

@@ -316,6 +316,26 @@ fn true_residual(s: &CachedWeights, b: &[f64], w: &[f64], v: &[f64], x: &[f64], 
     worst
 }
 
+/// Most repetitions [`best_within`] runs, whatever its budget.
+pub const MAX_REPS: usize = 64;
+
+/// Seconds of the fastest call and how many were made: at least `min_reps` (and one), then
+/// more until the calls have taken `budget` seconds in all or [`MAX_REPS`] were made. A
+/// cheap operation is sampled many times (best of 2, one of them cold, is one sample on a
+/// shared machine); a dear one `min_reps` times.
+pub fn best_within(min_reps: usize, budget: f64, mut f: impl FnMut()) -> (f64, usize) {
+    let (mut best, mut spent, mut reps) = (f64::INFINITY, 0.0, 0);
+    while reps < min_reps.max(1) || (spent < budget && reps < MAX_REPS) {
+        let t = Instant::now();
+        f();
+        let e = t.elapsed().as_secs_f64();
+        best = best.min(e);
+        spent += e;
+        reps += 1;
+    }
+    (best, reps)
+}
+
 /// Seconds of the fastest of `reps` calls.
 pub(crate) fn best_of<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     let mut best = f64::INFINITY;
@@ -549,6 +569,9 @@ pub struct AppResult {
     pub ncols: usize,
     /// Seconds of the fastest application.
     pub seconds: f64,
+    /// Applications timed ([`best_within`]; 0 in reports written before it was recorded).
+    #[serde(default)]
+    pub reps: usize,
     /// Pairs visited per application (nnz of S).
     pub nnz: usize,
     /// Bytes the byte model says one application moves (see [`app_bytes`]).
@@ -596,14 +619,16 @@ pub fn probe_vector(len: usize) -> Vec<f64> {
     (0..len).map(|k| ((k % 17) as f64) / 17.0).collect()
 }
 
-/// Measures one application (best of `reps`) of every strategy on the current pool:
-/// the three strategies on the D velocity columns, cached weights and the sprs product
+/// Measures one application of every strategy on the current pool (the fastest of at least
+/// `reps` and as many more as fit in `budget` seconds, [`best_within`]): the three
+/// strategies on the D velocity columns, cached weights and the sprs product
 /// (`sprs::prod::mul_acc_mat_vec_csr`, one column, sequential) on one column.
 pub fn measure_applications<const D: usize>(
     config: &Configuration<D>,
     s: &CachedWeights,
     threads: usize,
     reps: usize,
+    budget: f64,
 ) -> Vec<AppResult> {
     let case = Case {
         dim: D,
@@ -616,13 +641,14 @@ pub fn measure_applications<const D: usize>(
     let x = probe_vector(n * D);
     let mut y = vec![0.0; n * D];
     let mut out = Vec::new();
-    let mut push = |strategy: &str, ncols: usize, seconds: f64| {
+    let mut push = |strategy: &str, ncols: usize, (seconds, reps): (f64, usize)| {
         out.push(AppResult {
             case,
             threads,
             strategy: strategy.to_string(),
             ncols,
             seconds,
+            reps,
             nnz,
             bytes: app_bytes(strategy, n, nnz, D, ncols),
         })
@@ -638,17 +664,26 @@ pub fn measure_applications<const D: usize>(
         } else {
             reps
         };
-        let (t, _) = best_of(r, || op.apply(&x, &mut y, D));
-        push(strategy.name(), D, t);
+        push(
+            strategy.name(),
+            D,
+            best_within(r, budget, || op.apply(&x, &mut y, D)),
+        );
     }
-    let (t, _) = best_of(reps, || s.apply(&x, &mut y, D));
-    push("cached-weights", D, t);
+    push(
+        "cached-weights",
+        D,
+        best_within(reps, budget, || s.apply(&x, &mut y, D)),
+    );
     let x1 = &x[..n];
     let mut y1 = vec![0.0; n];
-    let (t, _) = best_of(reps, || s.apply(x1, &mut y1, 1));
-    push("cached-weights", 1, t);
+    push(
+        "cached-weights",
+        1,
+        best_within(reps, budget, || s.apply(x1, &mut y1, 1)),
+    );
     let mat = s.to_csr();
-    let (t, _) = best_of(reps, || {
+    let t = best_within(reps, budget, || {
         y1.fill(0.0);
         sprs::prod::mul_acc_mat_vec_csr(mat.view(), x1, &mut y1[..]);
     });
@@ -659,7 +694,8 @@ pub fn measure_applications<const D: usize>(
 /// The particle-order experiment on `config` (run on the current pool): its particles
 /// shuffled (a seeded random permutation, as a file or many steps of mixing would leave
 /// them), then the shuffled ones renumbered along a Morton curve
-/// ([`crate::neighbours::morton_order`]); one application (best of `reps`) of cached weights
+/// ([`crate::neighbours::morton_order`]); one application (at least `reps` and as many more as fit in `budget` seconds,
+/// [`best_within`]) of cached weights
 /// and cached neighbours on the D columns of each, labelled `STRATEGY, shuffled` and
 /// `STRATEGY, shuffled + Morton`.
 pub fn measure_order<const D: usize>(
@@ -667,6 +703,7 @@ pub fn measure_order<const D: usize>(
     config: &Configuration<D>,
     threads: usize,
     reps: usize,
+    budget: f64,
 ) -> Result<Vec<AppResult>> {
     let n = config.len();
     let mut perm: Vec<usize> = (0..n).collect();
@@ -689,7 +726,7 @@ pub fn measure_order<const D: usize>(
         let ops: [(&str, &dyn LinearOperator); 2] =
             [("cached-weights", &s), ("cached-neighbours", &*cn)];
         for (name, op) in ops {
-            let (t, _) = best_of(reps, || op.apply(&x, &mut y, D));
+            let (t, r) = best_within(reps, budget, || op.apply(&x, &mut y, D));
             let strategy = format!("{name}, {label}");
             out.push(AppResult {
                 case,
@@ -698,6 +735,7 @@ pub fn measure_order<const D: usize>(
                 strategy,
                 ncols: D,
                 seconds: t,
+                reps: r,
                 nnz,
             });
         }

@@ -1,10 +1,10 @@
 //! A STREAM-style triad, `a = b + s c`, over arrays far larger than the caches: the machine's
 //! sustainable memory bandwidth, the denominator of every memory-bound figure in the report.
 
-use std::time::Instant;
-
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+use crate::bench::stages::best_within;
 
 /// The triad's result at one thread count.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -27,11 +27,12 @@ pub struct TriadResult {
 /// Chunk of entries per rayon task (1 MiB of each array).
 const CHUNK: usize = 1 << 17;
 
-/// Runs the triad on the current rayon pool: `len` entries per array, best of `reps`
-/// (`threads` only labels the result: install the pool around the call).
-pub fn triad(len: usize, reps: usize, threads: usize) -> TriadResult {
+/// Runs the triad on the current rayon pool: `len` entries per array, the best of at least
+/// `reps` repetitions and as many more as fit in `budget` seconds (at most
+/// [`crate::bench::stages::MAX_REPS`]; `threads` only labels the result: install the pool
+/// around the call).
+pub fn triad(len: usize, reps: usize, budget: f64, threads: usize) -> TriadResult {
     let len = len.max(1);
-    let reps = reps.max(1);
     // First touch in parallel, so pages land where the threads run.
     let mut a = vec![0.0f64; len];
     let mut b = vec![0.0f64; len];
@@ -48,9 +49,7 @@ pub fn triad(len: usize, reps: usize, threads: usize) -> TriadResult {
         });
     a.par_chunks_mut(CHUNK).for_each(|aa| aa.fill(0.0));
     let s = 3.0;
-    let mut best = f64::INFINITY;
-    for _ in 0..reps {
-        let t = Instant::now();
+    let (best, reps) = best_within(reps, budget, || {
         a.par_chunks_mut(CHUNK)
             .zip(b.par_chunks(CHUNK))
             .zip(c.par_chunks(CHUNK))
@@ -59,9 +58,8 @@ pub fn triad(len: usize, reps: usize, threads: usize) -> TriadResult {
                     *x = y + s * z;
                 }
             });
-        best = best.min(t.elapsed().as_secs_f64());
         std::hint::black_box(&a);
-    }
+    });
     // Keep the result observable so the loop is not removed.
     assert!(a[len / 2].is_finite());
     let bytes = 24 * len;
