@@ -266,3 +266,32 @@ fn stolen_cpu_time_is_a_share_of_the_ticks_between_two_readings() {
         assert!(steal <= total);
     }
 }
+
+#[test]
+fn repetitions_respect_the_minimum_the_budget_and_the_cap() {
+    let mut calls = 0;
+    let (best, reps) = stages::best_within(3, 0.0, || calls += 1);
+    assert_eq!((reps, calls), (3, 3), "no budget: exactly the minimum");
+    assert!(best.is_finite() && best >= 0.0);
+    let mut calls = 0;
+    let (_, reps) = stages::best_within(0, 0.0, || calls += 1);
+    assert_eq!((reps, calls), (1, 1), "at least one call");
+    let mut calls = 0;
+    let (_, reps) = stages::best_within(1, f64::INFINITY, || calls += 1);
+    assert_eq!(
+        (reps, calls),
+        (stages::MAX_REPS, stages::MAX_REPS),
+        "finite cap"
+    );
+    let mut calls = 0;
+    let out = stages::try_best_within(5, 0.0, || {
+        calls += 1;
+        if calls == 2 {
+            Err("second call fails")
+        } else {
+            Ok(())
+        }
+    });
+    assert_eq!(out, Err("second call fails"));
+    assert_eq!(calls, 2, "the first error ends the repetitions");
+}

@@ -310,8 +310,9 @@ fn run_case<const D: usize>(
                 "{}: step with {kind}, {t} thread(s)",
                 case.label()
             ));
-            let (step, config, s) =
-                p.install(|| stages::measure_step::<D>(&prep, kind, *t, reps, &mut ws))?;
+            let (step, config, s) = p.install(|| {
+                stages::measure_step::<D>(&prep, kind, *t, reps, plan.rep_budget, &mut ws)
+            })?;
             if kind == PrecondKind::Ic0 {
                 if !memory_done {
                     report.memory.extend(stages::memory_rows(

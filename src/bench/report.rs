@@ -389,10 +389,23 @@ impl Report {
         );
 
         let _ = writeln!(s, "\n## 2. One step, stage by stage (milliseconds)\n");
+        // Reports from before `rep_budget` timed the MC step once.
+        let repeats = if self.rep_budget > 0.0 {
+            format!(
+                "Every stage and both whole steps are the fastest of at least 3 runs \
+                 (N ≤ 2e4), 2 (N ≤ 2e5) or 1 (larger N, or 1 with `--quick` above 2e4), then \
+                 of as many more as fit in {} s (at most {}; `stages::best_within`); \
+                 `weights`, `pc setup` and `solve` are those of the fastest MC step. ",
+                self.rep_budget,
+                crate::bench::stages::MAX_REPS
+            )
+        } else {
+            "Stages: best of a few runs; MC step: one run. ".to_string()
+        };
         let _ = writeln!(
             s,
-            "`tree`, `lists`, `density`: the configuration's stages timed on their own (best of \
-             a few; `lists` = cell grid + rows, as the configuration builds them; the kd-tree \
+            "{repeats}`tree`, `lists`, `density`: the configuration's stages timed on their own \
+             (`lists` = cell grid + rows, as the configuration builds them; the kd-tree \
              serves on-the-fly queries); `std step`: `Configuration::new` (tree + lists + \
              density) as a whole; \
              `weights`: S stored as CSR; `pc setup`: factorisation from the weights \
@@ -402,7 +415,7 @@ impl Report {
              preconditioner, solve); `cold`: iterations of the previous step's solve from \
              xdot = v; `res`: ||v − A xdot||/||v|| by a fresh application. `pc`: ic0 \
              (incomplete Cholesky, zero fill), ic1 (level-1 fill; 2D only), block-jacobi \
-             (overlapping, for comparison; small N only).\n"
+             (overlapping, for comparison; small N only).\n",
         );
         let _ = writeln!(
             s,

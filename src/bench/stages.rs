@@ -324,29 +324,31 @@ pub const MAX_REPS: usize = 64;
 /// cheap operation is sampled many times (best of 2, one of them cold, is one sample on a
 /// shared machine); a dear one `min_reps` times.
 pub fn best_within(min_reps: usize, budget: f64, mut f: impl FnMut()) -> (f64, usize) {
+    let out = try_best_within(min_reps, budget, || {
+        f();
+        Ok::<(), std::convert::Infallible>(())
+    });
+    match out {
+        Ok(r) => r,
+    }
+}
+
+/// [`best_within`] for a call that can fail: the first error ends it.
+pub fn try_best_within<E>(
+    min_reps: usize,
+    budget: f64,
+    mut f: impl FnMut() -> std::result::Result<(), E>,
+) -> std::result::Result<(f64, usize), E> {
     let (mut best, mut spent, mut reps) = (f64::INFINITY, 0.0, 0);
     while reps < min_reps.max(1) || (spent < budget && reps < MAX_REPS) {
         let t = Instant::now();
-        f();
+        f()?;
         let e = t.elapsed().as_secs_f64();
         best = best.min(e);
         spent += e;
         reps += 1;
     }
-    (best, reps)
-}
-
-/// Seconds of the fastest of `reps` calls.
-pub(crate) fn best_of<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut best = f64::INFINITY;
-    let mut last = None;
-    for _ in 0..reps.max(1) {
-        let t = Instant::now();
-        let out = f();
-        best = best.min(t.elapsed().as_secs_f64());
-        last = Some(std::hint::black_box(out));
-    }
-    (best, last.expect("at least one repetition"))
+    Ok((best, reps))
 }
 
 /// The summation density of a configuration again (the configuration's own loop), to time
@@ -450,13 +452,16 @@ pub fn stage_reps(n: usize, quick: bool) -> usize {
     }
 }
 
-/// Measures one step of `prep` with `kind` on the current pool; returns the configuration
-/// and the weights of S so that the applications can be measured on them.
+/// Measures one step of `prep` with `kind` on the current pool, every stage and the whole
+/// mass-conserving and standard steps alike the fastest of at least `reps` runs and as many
+/// more as fit in `budget` seconds ([`best_within`]); returns the configuration and the
+/// weights of S so that the applications can be measured on them.
 pub fn measure_step<const D: usize>(
     prep: &Prepared<D>,
     kind: PrecondKind,
     threads: usize,
     reps: usize,
+    budget: f64,
     ws: &mut Workspace,
 ) -> Result<(StepResult, Configuration<D>, CachedWeights)> {
     let case = prep.case;
@@ -464,41 +469,60 @@ pub fn measure_step<const D: usize>(
     let kernel = Kernel::new(case.kernel, D)?;
     let particles: Particles<D> = unit_box_particles(prep.positions.clone(), case.h_factor)?;
 
-    let (tree_seconds, tree) = best_of(reps, || KdTreeSearch::new(&prep.positions, &domain));
-    drop(tree?);
+    let (tree_seconds, _) = try_best_within(reps, budget, || {
+        KdTreeSearch::new(&prep.positions, &domain).map(|t| drop(std::hint::black_box(t)))
+    })?;
     // The lists as the configuration builds them: cell grid, then the rows.
     let radius = kernel.support_over_h() * particles.h_max();
-    let (lists_seconds, cells) = best_of(reps, || {
+    let (lists_seconds, _) = try_best_within(reps, budget, || {
         let cells = CellList::new(&prep.positions, &domain, radius)?;
         let list = NeighbourList::build(&cells, &particles, &domain, &kernel, Par::Rayon);
-        Ok::<_, Error>(list)
-    });
-    drop(cells?);
-    let (standard_step_seconds, _) = best_of(reps, || {
+        drop(std::hint::black_box(list));
+        Ok::<(), Error>(())
+    })?;
+    let (standard_step_seconds, _) = try_best_within(reps, budget, || {
         Configuration::new(particles.clone(), domain, kernel, Par::Rayon)
-    });
+            .map(|c| drop(std::hint::black_box(c)))
+    })?;
 
-    // The whole mass-conserving step, timed as one sequence.
-    let p = particles.clone();
-    let mut x = prep.xdot_prev.clone();
-    let start = Instant::now();
-    let config = Configuration::new(p, domain, kernel, Par::Rayon)?;
-    let t = Instant::now();
-    let s = CachedWeights::new(&config, Form::Symmetric);
-    let weights_seconds = t.elapsed().as_secs_f64();
-    let t = Instant::now();
+    // The whole mass-conserving step, timed as one sequence, as often as the standard step
+    // (at least `reps` times and until `budget` seconds are spent; each run from the same
+    // input gives the same bits): its fastest run against the standard step's fastest.
     let hint = match kind {
         PrecondKind::Ic0 => prep.ic0_shift,
         PrecondKind::Ic1 => prep.ic1_shift,
         _ => None,
     };
-    let pc = build_pc(&config, &s, kind, hint)?;
-    let precond_seconds = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let (stats, true_residual) = solve(&config, &s, &*pc, &prep.v, &mut x, ws, MAX_ITER)?;
-    let solve_seconds = t.elapsed().as_secs_f64();
-    let mc_step_seconds = start.elapsed().as_secs_f64();
-    drop(pc);
+    let (mut fastest, mut spent, mut runs) = (None::<[f64; 4]>, 0.0, 0);
+    let mut last = None;
+    while runs < reps.max(1) || (spent < budget && runs < MAX_REPS) {
+        // The previous run's configuration and weights go first, so every run sees the
+        // same memory.
+        drop(last.take());
+        let mut x = prep.xdot_prev.clone();
+        let start = Instant::now();
+        let config = Configuration::new(particles.clone(), domain, kernel, Par::Rayon)?;
+        let t = Instant::now();
+        let s = CachedWeights::new(&config, Form::Symmetric);
+        let weights_seconds = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let pc = build_pc(&config, &s, kind, hint)?;
+        let precond_seconds = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let out = solve(&config, &s, &*pc, &prep.v, &mut x, ws, MAX_ITER)?;
+        let solve_seconds = t.elapsed().as_secs_f64();
+        let step = start.elapsed().as_secs_f64();
+        drop(pc);
+        spent += step;
+        runs += 1;
+        if fastest.is_none_or(|f| step < f[0]) {
+            fastest = Some([step, weights_seconds, precond_seconds, solve_seconds]);
+        }
+        last = Some((config, s, out));
+    }
+    let [mc_step_seconds, weights_seconds, precond_seconds, solve_seconds] =
+        fastest.expect("at least one run");
+    let (config, s, (stats, true_residual)) = last.expect("at least one run");
     // Timed after the fresh step (whose configuration and weights are dropped first, so
     // that both see the same memory), on the same particles.
     let (kept, config, s) = if kind == prep.kept_kind() && (D == 2 || case.n <= KEPT_3D_MAX_N) {
@@ -532,7 +556,9 @@ pub fn measure_step<const D: usize>(
         (None, config, s)
     };
 
-    let (density_seconds, _) = best_of(reps, || density_pass(&config));
+    let (density_seconds, _) = best_within(reps, budget, || {
+        std::hint::black_box(density_pass(&config));
+    });
     let result = StepResult {
         case,
         threads,
