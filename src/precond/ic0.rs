@@ -476,8 +476,9 @@ impl Ic0 {
 struct Factoriser {
     offsets: Vec<usize>,
     cols: Vec<u32>,
+    /// A's values in the pattern (zero at the fill), read by every attempt.
     base: Vec<f64>,
-    /// The current attempt.
+    /// The current attempt's factor, written row by row from `base`.
     work: Vec<f64>,
     /// The values of the smallest shift that worked so far.
     best: Vec<f64>,
@@ -685,16 +686,6 @@ impl Factoriser {
     /// its pivot.
     fn attempt(&mut self, alpha: f64) -> std::result::Result<(), (usize, f64)> {
         self.attempts += 1;
-        // In parallel: on the first attempt `work` is fresh memory, and its page faults are
-        // most of the copy's time.
-        match self.par {
-            Par::Seq => self.work.copy_from_slice(&self.base),
-            Par::Rayon => self
-                .work
-                .par_chunks_mut(1 << 16)
-                .zip(self.base.par_chunks(1 << 16))
-                .for_each(|(w, b)| w.copy_from_slice(b)),
-        }
         let pat = Pattern {
             offsets: &self.offsets,
             cols: &self.cols,
@@ -703,6 +694,7 @@ impl Factoriser {
         };
         let r = factor(
             &pat,
+            &self.base,
             &mut self.work,
             &mut self.w,
             &mut self.wp,
@@ -904,13 +896,15 @@ struct Pattern<'a> {
     split: &'a [usize],
 }
 
-/// IC(0) in place: the strong separator rows, the parts through [`for_each_part`] (each with
-/// its own scatter row `wp`, `split[0]` entries for the strong separator's columns and one
-/// for each of its rows), then the rest. The same operations on each row as [`factor_rows`]
-/// on all rows in order. On failure: the row (of the first failing group or part) and its
-/// pivot.
+/// IC(0) of the values `src` into `vals` (same pattern): the strong separator rows, the parts
+/// through [`for_each_part`] (each with its own scatter row `wp`, `split[0]` entries for the
+/// strong separator's columns and one for each of its rows), then the rest. The same
+/// operations on each row as [`factor_rows`] on all rows in order. On failure: the row (of
+/// the first failing group or part) and its pivot. Each row is read from `src` as it is
+/// factorised, so a shift search needs no copy of the matrix before each attempt.
 fn factor(
     pat: &Pattern,
+    src: &[f64],
     vals: &mut [f64],
     w: &mut [f64],
     wp: &mut [f64],
@@ -921,7 +915,7 @@ fn factor(
     let n = offsets.len() - 1;
     let parts = split.len() - 1;
     let (a, b) = (split[0], split[parts]);
-    factor_rows(offsets, cols, vals, w, 0..a, alpha)?;
+    factor_rows(offsets, cols, src, vals, w, 0..a, alpha)?;
     let (done, rest) = vals.split_at_mut(offsets[a]);
     let done: &[f64] = done;
     for_each_part(
@@ -931,18 +925,19 @@ fn factor(
         &|p| offsets[split[p]],
         wp,
         &|p| p * a + split[p],
-        &|p, v, w| factor_part(pat, done, v, w, split[p]..split[p + 1], alpha),
+        &|p, v, w| factor_part(pat, src, done, v, w, split[p]..split[p + 1], alpha),
     )?;
-    factor_rows(offsets, cols, vals, w, b..n, alpha)
+    factor_rows(offsets, cols, src, vals, w, b..n, alpha)
 }
 
-/// [`factor_rows`] for the rows of one part: `done` holds the strong separator's entries,
-/// `vals` the part's; the scatter row `w` holds the strong separator's columns, then the
+/// [`factor_rows`] for the rows of one part: `src` holds the matrix (all rows), `done` the
+/// strong separator's factor entries, `vals` the part's; the scatter row `w` holds the strong separator's columns, then the
 /// part's rows. A row of the part has the strong separator's columns first, then its own
 /// part's, and a row of the strong separator only the strong separator's: so each sum runs
 /// in two loops without tests, in the same order as [`factor_rows`]'s one.
 fn factor_part(
     pat: &Pattern,
+    src: &[f64],
     done: &[f64],
     vals: &mut [f64],
     w: &mut [f64],
@@ -959,12 +954,13 @@ fn factor_part(
         let (mine, row) = vals.split_at_mut(lo - base);
         let row = &mut row[..hi + 1 - lo];
         let m = hi - lo;
-        for (q, &c) in (lo..mid).zip(&cols[lo..mid]) {
-            w[c as usize] = row[q - lo];
+        for (&c, &v) in cols[lo..mid].iter().zip(&src[lo..mid]) {
+            w[c as usize] = v;
         }
-        for (q, &c) in (mid..hi).zip(&cols[mid..hi]) {
-            w[own.wrapping_add(c as usize)] = row[q - lo];
+        for (&c, &v) in cols[mid..hi].iter().zip(&src[mid..hi]) {
+            w[own.wrapping_add(c as usize)] = v;
         }
+        row[m] = src[hi];
         for q in lo..hi {
             let j = cols[q] as usize;
             let (jlo, jhi) = (offsets[j], offsets[j + 1] - 1);
@@ -1013,8 +1009,8 @@ fn pivot(diag: &mut f64, alpha: f64, sq: f64, i: usize) -> std::result::Result<(
     Ok(())
 }
 
-/// Up-looking IC(0) of `rows`, in place: row i of L from row i of the lower triangle and the
-/// rows before it. L_ij = (a_ij - sum_{k<j} L_ik L_jk) / L_jj over the common pattern, the
+/// Up-looking IC(0) of `rows` into `vals`: row i of L from row i of the lower triangle (in
+/// `src`, same pattern) and the rows of L before it. L_ij = (a_ij - sum_{k<j} L_ik L_jk) / L_jj over the common pattern, the
 /// sum in increasing k; L_ii = sqrt(a_ii (1 + alpha) - sum_k L_ik^2). Row i is scattered
 /// into the dense `w` (all zero on entry and on a successful return), so the sums run over
 /// row j without tests: the columns of row j outside row i's pattern contribute exact
@@ -1022,6 +1018,7 @@ fn pivot(diag: &mut f64, alpha: f64, sq: f64, i: usize) -> std::result::Result<(
 fn factor_rows(
     offsets: &[usize],
     cols: &[u32],
+    src: &[f64],
     vals: &mut [f64],
     w: &mut [f64],
     rows: Range<usize>,
@@ -1032,9 +1029,10 @@ fn factor_rows(
         let (done, row) = vals.split_at_mut(lo);
         let row = &mut row[..hi - lo];
         let (row_cols, m) = (&cols[lo..hi - 1], hi - lo - 1);
-        for (&c, &v) in row_cols.iter().zip(row.iter()) {
+        for (&c, &v) in row_cols.iter().zip(&src[lo..hi - 1]) {
             w[c as usize] = v;
         }
+        row[m] = src[hi - 1];
         for q in 0..m {
             let j = row_cols[q] as usize;
             let (jlo, jhi) = (offsets[j], offsets[j + 1] - 1);
