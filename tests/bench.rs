@@ -90,6 +90,11 @@ fn two_dimensional_report_has_every_stage_strategy_and_speedup() {
             a.bytes,
             stages::app_bytes(&a.strategy, a.case.n, a.nnz, 2, a.ncols)
         );
+        assert!(a.reps >= 1, "at least one application timed");
+        assert!(
+            a.triad_gbps.is_some_and(positive),
+            "each group has its own triad"
+        );
     }
     for strategy in [
         "on-the-fly",

@@ -259,6 +259,11 @@ fn run_case<const D: usize>(
     progress(&format!("{}: previous step (cold solve)", case.label()));
     let prep = big.install(|| stages::prepare::<D>(case, &mut ws))?;
     let reps = match plan.stage_reps {
+        // Two runs of the 2D 1e6 steps too: one sample of each step was a ratio of two
+        // lotteries there (the same standard step took 605 and 815 ms in one run).
+        0 if D == 2 && case.n <= 1_000_000 && !plan.quick => {
+            stages::stage_reps(case.n, plan.quick).max(2)
+        }
         0 => stages::stage_reps(case.n, plan.quick),
         r => r,
     };
@@ -296,7 +301,14 @@ fn run_case<const D: usize>(
                     if let Some((config, s)) = &kept {
                         progress(&format!("{}: applications, {t} thread(s)", case.label()));
                         let apps: Vec<AppResult> = p.install(|| {
-                            stages::measure_applications(config, s, *t, app_reps, plan.rep_budget)
+                            stages::measure_applications(
+                                config,
+                                s,
+                                *t,
+                                app_reps,
+                                plan.rep_budget,
+                                plan.triad_len,
+                            )
                         });
                         report.apps.extend(apps.into_iter().map(|mut a| {
                             a.case = case;
@@ -326,7 +338,14 @@ fn run_case<const D: usize>(
                 }
                 progress(&format!("{}: applications, {t} thread(s)", case.label()));
                 let apps = p.install(|| {
-                    stages::measure_applications(&config, &s, *t, app_reps, plan.rep_budget)
+                    stages::measure_applications(
+                        &config,
+                        &s,
+                        *t,
+                        app_reps,
+                        plan.rep_budget,
+                        plan.triad_len,
+                    )
                 });
                 report.apps.extend(apps.into_iter().map(|mut a| {
                     a.case = case;
@@ -335,7 +354,14 @@ fn run_case<const D: usize>(
                 if D == 2 && case.n >= 100_000 && *t == max_threads {
                     progress(&format!("{}: particle order, {t} thread(s)", case.label()));
                     let rows = p.install(|| {
-                        stages::measure_order(case, &config, *t, app_reps, plan.rep_budget)
+                        stages::measure_order(
+                            case,
+                            &config,
+                            *t,
+                            app_reps,
+                            plan.rep_budget,
+                            plan.triad_len,
+                        )
                     })?;
                     report.apps.extend(rows);
                 }

@@ -214,6 +214,14 @@ impl Report {
             .map(|t| t.gbytes_per_second)
     }
 
+    /// The triad an application is compared with: the one run just before its group, or
+    /// (reports from before that was recorded) the run's first at the same thread count.
+    pub fn app_triad_gbps(&self, a: &AppResult) -> f64 {
+        a.triad_gbps
+            .or_else(|| self.triad_gbps(a.threads))
+            .unwrap_or(f64::NAN)
+    }
+
     fn max_threads(&self) -> usize {
         self.threads.iter().copied().max().unwrap_or(1)
     }
@@ -393,7 +401,8 @@ impl Report {
         let repeats = if self.rep_budget > 0.0 {
             format!(
                 "Every stage and both whole steps are the fastest of at least 3 runs \
-                 (N ≤ 2e4), 2 (N ≤ 2e5) or 1 (larger N, or 1 with `--quick` above 2e4), then \
+                 (N ≤ 2e4), 2 (N ≤ 2e5, and 2D N ≤ 1e6) or 1 (larger N, and with `--quick` \
+                 above 2e4), then \
                  of as many more as fit in {} s (at most {}; `stages::best_within`); \
                  `weights`, `pc setup` and `solve` are those of the fastest MC step. ",
                 self.rep_budget,
@@ -509,7 +518,7 @@ impl Report {
              x, y; on the fly: the tree's points and items + particle data + its groups \
              (member, position, row scale) + its m x buffer written and read + x, y — each \
              array read once; the on-the-fly operator is built once, ~50 ms at 2D 1e6, not \
-             timed: it groups the particles for one kd-tree query per group); `% triad` against the triad at the same thread count; `× cw`: time over \
+             timed: it groups the particles for one kd-tree query per group); `triad`: the GB/s of a triad run on the same pool just before the memory-bound applications of the row's group (between cached neighbours and cached weights; before each reordered configuration's), the denominator of `% triad` (the machine's bandwidth is shared and drifts within a run: §1 is its start; reports from before this column compare with §1); `× cw`: time over \
              cached weights with the same columns and threads. The three strategies apply S to \
              the D velocity columns at once (what the solver does); cached weights and sprs are \
              also shown on one column (`mul_acc_mat_vec_csr` is sequential). Rows `…, shuffled`: \
@@ -523,17 +532,17 @@ impl Report {
         );
         let _ = writeln!(
             s,
-            "| case | thr | strategy | cols | best of | ms | Mpairs/s | GB/s | % triad | × cw |"
+            "| case | thr | strategy | cols | best of | ms | Mpairs/s | GB/s | triad | % triad | × cw |"
         );
-        let _ = writeln!(s, "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|");
+        let _ = writeln!(s, "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|");
         for a in &self.apps {
-            let triad = self.triad_gbps(a.threads).unwrap_or(f64::NAN);
+            let triad = self.app_triad_gbps(a);
             let cw = self
                 .app(&a.case, a.threads, "cached-weights", a.ncols)
                 .map_or(f64::NAN, |c| a.seconds / c.seconds);
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} | {} | {:.0} | {:.2} | {:.0} | {:.2} |",
+                "| {} | {} | {} | {} | {} | {} | {:.0} | {:.2} | {:.2} | {:.0} | {:.2} |",
                 a.case.label(),
                 a.threads,
                 a.strategy,
@@ -546,6 +555,7 @@ impl Report {
                 ms(a.seconds),
                 a.interactions_per_second() / 1e6,
                 a.gbytes_per_second(),
+                triad,
                 100.0 * a.gbytes_per_second() / triad,
                 cw
             );
@@ -634,15 +644,19 @@ impl Report {
         match largest_2d {
             Some(c) => {
                 let tag = format!("{} ({hi} thr)", c.label());
-                if let (Some(cw), Some(tg)) =
+                if let (Some(cw), Some(first)) =
                     (self.app(&c, hi, "cached-weights", 2), self.triad_gbps(hi))
                 {
+                    let tg = self.app_triad_gbps(cw);
                     let pct = 100.0 * cw.gbytes_per_second() / tg;
                     out.push(format!(
                         "Cached-weights application ≥ 60 % of the triad bound, {tag}: {:.2} GB/s \
-                         of {:.2} = {pct:.0} % — {}",
+                         of {:.2} (the triad just before it; {:.2} at the start of the run: \
+                         {:.0} %) = {pct:.0} % — {}",
                         cw.gbytes_per_second(),
                         tg,
+                        first,
+                        100.0 * cw.gbytes_per_second() / first,
                         verdict(pct >= 60.0)
                     ));
                 }

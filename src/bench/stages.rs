@@ -598,6 +598,11 @@ pub struct AppResult {
     /// Applications timed ([`best_within`]; 0 in reports written before it was recorded).
     #[serde(default)]
     pub reps: usize,
+    /// GB/s of the triad run on the same pool just before the memory-bound applications of
+    /// this row's group (the machine's bandwidth is shared and drifts within a run); `None`
+    /// in reports written before it was recorded, which compare with the run's first triad.
+    #[serde(default)]
+    pub triad_gbps: Option<f64>,
     /// Pairs visited per application (nnz of S).
     pub nnz: usize,
     /// Bytes the byte model says one application moves (see [`app_bytes`]).
@@ -648,13 +653,17 @@ pub fn probe_vector(len: usize) -> Vec<f64> {
 /// Measures one application of every strategy on the current pool (the fastest of at least
 /// `reps` and as many more as fit in `budget` seconds, [`best_within`]): the three
 /// strategies on the D velocity columns, cached weights and the sprs product
-/// (`sprs::prod::mul_acc_mat_vec_csr`, one column, sequential) on one column.
+/// (`sprs::prod::mul_acc_mat_vec_csr`, one column, sequential) on one column. A triad of
+/// `triad_len` entries an array runs between the compute-bound strategies and cached
+/// weights, so that the memory-bound ones are compared with the bandwidth of their moment
+/// ([`AppResult::triad_gbps`]).
 pub fn measure_applications<const D: usize>(
     config: &Configuration<D>,
     s: &CachedWeights,
     threads: usize,
     reps: usize,
     budget: f64,
+    triad_len: usize,
 ) -> Vec<AppResult> {
     let case = Case {
         dim: D,
@@ -675,6 +684,7 @@ pub fn measure_applications<const D: usize>(
             ncols,
             seconds,
             reps,
+            triad_gbps: None,
             nnz,
             bytes: app_bytes(strategy, n, nnz, D, ncols),
         })
@@ -696,6 +706,7 @@ pub fn measure_applications<const D: usize>(
             best_within(r, budget, || op.apply(&x, &mut y, D)),
         );
     }
+    let triad = crate::bench::triad::triad(triad_len, 3, budget, threads).gbytes_per_second;
     push(
         "cached-weights",
         D,
@@ -714,6 +725,9 @@ pub fn measure_applications<const D: usize>(
         sprs::prod::mul_acc_mat_vec_csr(mat.view(), x1, &mut y1[..]);
     });
     push("sprs-spmv", 1, t);
+    for a in &mut out {
+        a.triad_gbps = Some(triad);
+    }
     out
 }
 
@@ -723,13 +737,15 @@ pub fn measure_applications<const D: usize>(
 /// ([`crate::neighbours::morton_order`]); one application (at least `reps` and as many more as fit in `budget` seconds,
 /// [`best_within`]) of cached weights
 /// and cached neighbours on the D columns of each, labelled `STRATEGY, shuffled` and
-/// `STRATEGY, shuffled + Morton`.
+/// `STRATEGY, shuffled + Morton`, each configuration's after a triad of `triad_len` entries
+/// an array ([`AppResult::triad_gbps`]).
 pub fn measure_order<const D: usize>(
     case: Case,
     config: &Configuration<D>,
     threads: usize,
     reps: usize,
     budget: f64,
+    triad_len: usize,
 ) -> Result<Vec<AppResult>> {
     let n = config.len();
     let mut perm: Vec<usize> = (0..n).collect();
@@ -749,6 +765,7 @@ pub fn measure_order<const D: usize>(
         let nnz = c.neighbours().nnz();
         let s = CachedWeights::new(&c, Form::Symmetric);
         let cn = c.operator(Strategy::CachedNeighbours, Form::Symmetric);
+        let triad = crate::bench::triad::triad(triad_len, 3, budget, threads).gbytes_per_second;
         let ops: [(&str, &dyn LinearOperator); 2] =
             [("cached-weights", &s), ("cached-neighbours", &*cn)];
         for (name, op) in ops {
@@ -762,6 +779,7 @@ pub fn measure_order<const D: usize>(
                 ncols: D,
                 seconds: t,
                 reps: r,
+                triad_gbps: Some(triad),
                 nnz,
             });
         }
