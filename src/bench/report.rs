@@ -404,7 +404,8 @@ impl Report {
                  (N ≤ 2e4), 2 (N ≤ 2e5, and 2D N ≤ 1e6) or 1 (larger N, and with `--quick` \
                  above 2e4), then \
                  of as many more as fit in {} s (at most {}; `stages::best_within`); \
-                 `weights`, `pc setup` and `solve` are those of the fastest MC step. ",
+                 `weights`, `pc setup` and `solve` are those of the fastest MC step, and the \
+                 standard step is run exactly as many times as the MC step. ",
                 self.rep_budget,
                 crate::bench::stages::MAX_REPS
             )

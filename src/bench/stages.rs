@@ -480,10 +480,6 @@ pub fn measure_step<const D: usize>(
         drop(std::hint::black_box(list));
         Ok::<(), Error>(())
     })?;
-    let (standard_step_seconds, _) = try_best_within(reps, budget, || {
-        Configuration::new(particles.clone(), domain, kernel, Par::Rayon)
-            .map(|c| drop(std::hint::black_box(c)))
-    })?;
 
     // The whole mass-conserving step, timed as one sequence, as often as the standard step
     // (at least `reps` times and until `budget` seconds are spent; each run from the same
@@ -523,6 +519,12 @@ pub fn measure_step<const D: usize>(
     let [mc_step_seconds, weights_seconds, precond_seconds, solve_seconds] =
         fastest.expect("at least one run");
     let (config, s, (stats, true_residual)) = last.expect("at least one run");
+    // The standard step exactly as many times as the MC step (a best of more runs would be
+    // lower by luck alone, and bias the ratio).
+    let (standard_step_seconds, _) = try_best_within(runs, 0.0, || {
+        Configuration::new(particles.clone(), domain, kernel, Par::Rayon)
+            .map(|c| drop(std::hint::black_box(c)))
+    })?;
     // Timed after the fresh step (whose configuration and weights are dropped first, so
     // that both see the same memory), on the same particles.
     let (kept, config, s) = if kind == prep.kept_kind() && (D == 2 || case.n <= KEPT_3D_MAX_N) {
