@@ -452,10 +452,11 @@ pub fn stage_reps(n: usize, quick: bool) -> usize {
     }
 }
 
-/// Measures one step of `prep` with `kind` on the current pool, every stage and the whole
-/// mass-conserving and standard steps alike the fastest of at least `reps` runs and as many
-/// more as fit in `budget` seconds ([`best_within`]); returns the configuration and the
-/// weights of S so that the applications can be measured on them.
+/// Measures one step of `prep` with `kind` on the current pool: every stage and the whole
+/// mass-conserving step the fastest of at least `reps` runs and as many more as fit in
+/// `budget` seconds ([`best_within`]), the standard step the fastest of exactly as many runs
+/// as the MC step; returns the configuration and the weights of S so that the applications
+/// can be measured on them.
 pub fn measure_step<const D: usize>(
     prep: &Prepared<D>,
     kind: PrecondKind,
@@ -481,9 +482,9 @@ pub fn measure_step<const D: usize>(
         Ok::<(), Error>(())
     })?;
 
-    // The whole mass-conserving step, timed as one sequence, as often as the standard step
-    // (at least `reps` times and until `budget` seconds are spent; each run from the same
-    // input gives the same bits): its fastest run against the standard step's fastest.
+    // The whole mass-conserving step, timed as one sequence, at least `reps` times and until
+    // `budget` seconds are spent (each run from the same input gives the same bits); its
+    // fastest run is reported.
     let hint = match kind {
         PrecondKind::Ic0 => prep.ic0_shift,
         PrecondKind::Ic1 => prep.ic1_shift,
@@ -736,9 +737,9 @@ pub fn measure_applications<const D: usize>(
 /// The particle-order experiment on `config` (run on the current pool): its particles
 /// shuffled (a seeded random permutation, as a file or many steps of mixing would leave
 /// them), then the shuffled ones renumbered along a Morton curve
-/// ([`crate::neighbours::morton_order`]); one application (at least `reps` and as many more as fit in `budget` seconds,
-/// [`best_within`]) of cached weights
-/// and cached neighbours on the D columns of each, labelled `STRATEGY, shuffled` and
+/// ([`crate::neighbours::morton_order`]); one application (the fastest of at least `reps`
+/// and as many more as fit in `budget` seconds, [`best_within`]) of cached weights and
+/// cached neighbours on the D columns of each, labelled `STRATEGY, shuffled` and
 /// `STRATEGY, shuffled + Morton`, each configuration's after a triad of `triad_len` entries
 /// an array ([`AppResult::triad_gbps`]).
 pub fn measure_order<const D: usize>(
