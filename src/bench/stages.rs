@@ -490,11 +490,12 @@ pub fn measure_step<const D: usize>(
         PrecondKind::Ic1 => prep.ic1_shift,
         _ => None,
     };
-    let (mut fastest, mut spent, mut runs) = (None::<[f64; 4]>, 0.0, 0);
+    let mut fastest = None::<[f64; 4]>;
     let mut last = None;
-    while runs < reps.max(1) || (spent < budget && runs < MAX_REPS) {
-        // The previous run's configuration and weights go first, so every run sees the
-        // same memory.
+    // `try_best_within` only drives the runs (its time includes freeing the previous run's
+    // configuration and weights, first, so that every run sees the same memory); the step
+    // and its stages are timed inside.
+    let (_, runs) = try_best_within(reps, budget, || {
         drop(last.take());
         let mut x = prep.xdot_prev.clone();
         let start = Instant::now();
@@ -510,13 +511,12 @@ pub fn measure_step<const D: usize>(
         let solve_seconds = t.elapsed().as_secs_f64();
         let step = start.elapsed().as_secs_f64();
         drop(pc);
-        spent += step;
-        runs += 1;
         if fastest.is_none_or(|f| step < f[0]) {
             fastest = Some([step, weights_seconds, precond_seconds, solve_seconds]);
         }
         last = Some((config, s, out));
-    }
+        Ok::<(), Error>(())
+    })?;
     let [mc_step_seconds, weights_seconds, precond_seconds, solve_seconds] =
         fastest.expect("at least one run");
     let (config, s, (stats, true_residual)) = last.expect("at least one run");
