@@ -519,7 +519,12 @@ impl Report {
              x, y; on the fly: the tree's points and items + particle data + its groups \
              (member, position, row scale) + its m x buffer written and read + x, y — each \
              array read once; the on-the-fly operator is built once, ~50 ms at 2D 1e6, not \
-             timed: it groups the particles for one kd-tree query per group); `triad`: the GB/s of a triad run on the same pool just before the memory-bound applications of the row's group (between cached neighbours and cached weights; before each reordered configuration's), the denominator of `% triad` (the machine's bandwidth is shared and drifts within a run: §1 is its start; reports from before this column compare with §1); `× cw`: time over \
+             timed: it groups the particles for one kd-tree query per group); `triad`: the GB/s \
+             of a triad run on the same pool just before the memory-bound applications of the \
+             row's group (between cached neighbours and cached weights; before each reordered \
+             configuration's), the denominator of `% triad` (the machine's bandwidth is shared \
+             and drifts within a run: §1 is its start; reports from before this column \
+             compare with §1); `× cw`: time over \
              cached weights with the same columns and threads. The three strategies apply S to \
              the D velocity columns at once (what the solver does); cached weights and sprs are \
              also shown on one column (`mul_acc_mat_vec_csr` is sequential). Rows `…, shuffled`: \

@@ -931,8 +931,8 @@ fn factor(
 }
 
 /// [`factor_rows`] for the rows of one part: `src` holds the matrix (all rows), `done` the
-/// strong separator's factor entries, `vals` the part's; the scatter row `w` holds the strong separator's columns, then the
-/// part's rows. A row of the part has the strong separator's columns first, then its own
+/// strong separator's factor entries, `vals` the part's; the scatter row `w` holds the
+/// strong separator's columns, then the part's rows. A row of the part has the strong separator's columns first, then its own
 /// part's, and a row of the strong separator only the strong separator's: so each sum runs
 /// in two loops without tests, in the same order as [`factor_rows`]'s one.
 fn factor_part(
@@ -1010,8 +1010,8 @@ fn pivot(diag: &mut f64, alpha: f64, sq: f64, i: usize) -> std::result::Result<(
 }
 
 /// Up-looking IC(0) of `rows` into `vals`: row i of L from row i of the lower triangle (in
-/// `src`, same pattern) and the rows of L before it. L_ij = (a_ij - sum_{k<j} L_ik L_jk) / L_jj over the common pattern, the
-/// sum in increasing k; L_ii = sqrt(a_ii (1 + alpha) - sum_k L_ik^2). Row i is scattered
+/// `src`, same pattern) and the rows of L before it. L_ij = (a_ij - sum_{k<j} L_ik L_jk) /
+/// L_jj over the common pattern, the sum in increasing k; L_ii = sqrt(a_ii (1 + alpha) - sum_k L_ik^2). Row i is scattered
 /// into the dense `w` (all zero on entry and on a successful return), so the sums run over
 /// row j without tests: the columns of row j outside row i's pattern contribute exact
 /// zeros. On failure: the row and its pivot a_ii (1 + alpha) - sum_k L_ik^2.
