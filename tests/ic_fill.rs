@@ -4,28 +4,12 @@
 
 mod common;
 
-use common::{config2, random_field, shear_field};
+use common::{config2, dense_ic, dense_permuted, random_field, shear_field};
 use lmc_sph::operator::CachedWeights;
 use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, IcFill, PrecondKind, Preconditioner};
 use lmc_sph::prelude::*;
 use lmc_sph::problems::{arrange, shear_map, unit_box_particles, Arrangement};
 use lmc_sph::solver::{Method, SolverOptions, VelocitySolver, VelocitySolverConfig};
-
-/// P A P^T as a dense row-major matrix, for the elimination order `perm` (new -> old).
-fn dense_permuted(a: &sprs::CsMat<f64>, perm: &[usize]) -> Vec<f64> {
-    let n = a.rows();
-    let mut inv = vec![0; n];
-    for (new, &old) in perm.iter().enumerate() {
-        inv[old] = new;
-    }
-    let mut b = vec![0.0; n * n];
-    for (i, row) in a.outer_iterator().enumerate() {
-        for (j, &v) in row.iter() {
-            b[inv[i] * n + inv[j]] = v;
-        }
-    }
-    b
-}
 
 /// The level-1 pattern by its definition, brute force: (i, j), j <= i, if b_ij != 0 or some
 /// k < j has b_ik != 0 and b_jk != 0.
@@ -38,25 +22,6 @@ fn level1_mask(b: &[f64], n: usize) -> Vec<bool> {
         }
     }
     m
-}
-
-/// Incomplete Cholesky of the dense `b` on `mask` (row by row, the textbook formula):
-/// L_ij = (b_ij - sum_{k<j} L_ik L_jk) / L_jj on the mask, L_ii = sqrt(b_ii - sum L_ik^2).
-fn dense_ic(b: &[f64], mask: &[bool], n: usize) -> Vec<f64> {
-    let mut l = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..i {
-            if mask[i * n + j] {
-                let s: f64 = (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum();
-                l[i * n + j] = (b[i * n + j] - s) / l[j * n + j];
-            }
-        }
-        let s: f64 = (0..i).map(|k| l[i * n + k] * l[i * n + k]).sum();
-        let d = b[i * n + i] - s;
-        assert!(d > 0.0, "the reference fails at row {i}: {d}");
-        l[i * n + i] = d.sqrt();
-    }
-    l
 }
 
 /// The factor holds exactly the level-1 pattern of P A P^T (its definition, brute force),

@@ -506,6 +506,49 @@ impl Report {
             }
         }
 
+        let refactored: Vec<_> = self
+            .steps
+            .iter()
+            .filter_map(|r| r.refactored.map(|k| (r, k)))
+            .collect();
+        if !refactored.is_empty() {
+            let _ = writeln!(
+                s,
+                "\nThe same step keeping only the previous step's *pattern* (the symbolic part of \
+                 its incomplete Cholesky: elimination order, pattern, level-1 fill) and \
+                 factorising the new weights on it (`Ic0::refactor_from_weights`; what a time \
+                 loop can do while the neighbour graph barely changes): configuration, weights, \
+                 numeric factorisation and the warm-started solve, timed as one sequence, as \
+                 many times as the fresh step. `dropped`: the share of the new weights' lower \
+                 entries that fall outside the kept pattern (left out of the factorisation; the \
+                 solve applies the exact S); `fresh`: the figures of the table above.\n"
+            );
+            let _ = writeln!(
+                s,
+                "| case | thr | pc | dropped | pc setup (fresh) | iters (fresh) | solve | res | \
+                 MC step, pattern kept | ÷ std step |"
+            );
+            let _ = writeln!(s, "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|");
+            for (r, k) in refactored {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {:.1e} | {} ({}) | {} ({}) | {} | {:.1e} | {} | {:.2} |",
+                    r.case.label(),
+                    r.threads,
+                    r.precond,
+                    k.dropped_fraction,
+                    ms(k.precond_seconds),
+                    ms(r.precond_seconds),
+                    k.iterations,
+                    r.iterations,
+                    ms(k.solve_seconds),
+                    k.true_residual,
+                    ms(k.step_seconds),
+                    k.step_seconds / r.standard_step_seconds,
+                );
+            }
+        }
+
         let _ = writeln!(s, "\n## 3. One operator application per strategy\n");
         let _ = writeln!(
             s,
@@ -693,7 +736,7 @@ impl Report {
             {
                 Some(r) => out.push(format!(
                     "MC step ≤ 3× standard step, 2D N = {} Gaussian ({hi} thr, {}): {} ms / {} \
-                     ms = {:.1}× — {}{}",
+                     ms = {:.1}× — {}{}{}",
                     fmt_count(n),
                     r.precond,
                     ms(r.mc_step_seconds),
@@ -710,6 +753,19 @@ impl Report {
                             k.iterations,
                             k.bound(),
                             k.step_seconds / r.standard_step_seconds,
+                        )),
+                    self.find_case(2, n, Gaussian)
+                        .and_then(|c| self.step(&c, hi, "ic1"))
+                        .and_then(|r| r.refactored.map(|k| (r, k)))
+                        .map_or(String::new(), |(r, k)| format!(
+                            "; with its pattern kept (numeric factorisation anew, {:.1e} of the \
+                             entries dropped): {} iterations, {} ms / {} ms = {:.1}× — {}",
+                            k.dropped_fraction,
+                            k.iterations,
+                            ms(k.step_seconds),
+                            ms(r.standard_step_seconds),
+                            k.step_seconds / r.standard_step_seconds,
+                            verdict(k.step_seconds <= 3.0 * r.standard_step_seconds),
                         ))
                 )),
                 None => out.push(format!(

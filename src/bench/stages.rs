@@ -397,6 +397,10 @@ pub struct StepResult {
     /// step used: ic1 in 2D, ic0 in 3D up to [`KEPT_3D_MAX_N`]; `None` for the others).
     #[serde(default)]
     pub kept: Option<KeptResult>,
+    /// The same step with the previous step's pattern kept and a new numeric factorisation
+    /// (same kinds and cases as `kept`; `None` in reports from before it was measured).
+    #[serde(default)]
+    pub refactored: Option<RefactoredResult>,
     /// The time step between the previous and this step (0 in reports from before it was
     /// recorded, when it was 0.01).
     #[serde(default)]
@@ -414,6 +418,26 @@ pub struct KeptResult {
     /// Seconds of that solve (right-hand side included).
     pub solve_seconds: f64,
     /// Wall time of the whole step, timed as one sequence.
+    pub step_seconds: f64,
+    /// ||v - A xdot|| / ||v|| after it, from a fresh application.
+    pub true_residual: f64,
+}
+
+/// A mass-conserving step that keeps the previous step's *pattern* (elimination order,
+/// pattern and level-1 fill of its incomplete Cholesky) and factorises the new weights on it
+/// ([`Ic0::refactor_from_weights`]): configuration, weights, numeric factorisation and the
+/// warm-started solve, timed as one sequence, as many times as the fresh MC step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RefactoredResult {
+    /// Fraction of the new weights' lower entries outside the kept pattern (dropped).
+    pub dropped_fraction: f64,
+    /// Seconds of the numeric factorisation (placing the weights on the pattern included).
+    pub precond_seconds: f64,
+    /// CG iterations of the warm-started solve.
+    pub iterations: usize,
+    /// Seconds of that solve (right-hand side included).
+    pub solve_seconds: f64,
+    /// Wall time of the whole step (the fastest run).
     pub step_seconds: f64,
     /// ||v - A xdot|| / ||v|| after it, from a fresh application.
     pub true_residual: f64,
@@ -559,6 +583,48 @@ pub fn measure_step<const D: usize>(
         (None, config, s)
     };
 
+    // The same step on the previous step's pattern, as many runs as the fresh step; each run
+    // consumes its own copy of the previous factor (made untimed: a time loop owns it).
+    let refactored = if kind == prep.kept_kind() && (D == 2 || case.n <= KEPT_3D_MAX_N) {
+        drop(s);
+        drop(config);
+        let mut fastest = None::<RefactoredResult>;
+        let mut last = None;
+        try_best_within(runs, 0.0, || {
+            drop(last.take());
+            let prev = (*prep.kept).clone();
+            let mut x = prep.xdot_prev.clone();
+            let start = Instant::now();
+            let config = Configuration::new(particles.clone(), domain, kernel, Par::Rayon)?;
+            let s = CachedWeights::new(&config, Form::Symmetric);
+            let t = Instant::now();
+            let (pc, fit) = prev.refactor_from_weights(&s)?;
+            let precond_seconds = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let (stats, true_residual) = solve(&config, &s, &pc, &prep.v, &mut x, ws, MAX_ITER)?;
+            let solve_seconds = t.elapsed().as_secs_f64();
+            let step_seconds = start.elapsed().as_secs_f64();
+            drop(pc);
+            if fastest.is_none_or(|f| step_seconds < f.step_seconds) {
+                fastest = Some(RefactoredResult {
+                    dropped_fraction: fit.dropped_fraction(),
+                    precond_seconds,
+                    iterations: stats.iterations,
+                    solve_seconds,
+                    step_seconds,
+                    true_residual,
+                });
+            }
+            last = Some((config, s));
+            Ok::<(), Error>(())
+        })?;
+        let (c, w) = last.expect("at least one run");
+        (fastest, c, w)
+    } else {
+        (None, config, s)
+    };
+    let (refactored, config, s) = refactored;
+
     let (density_seconds, _) = best_within(reps, budget, || {
         std::hint::black_box(density_pass(&config));
     });
@@ -580,6 +646,7 @@ pub fn measure_step<const D: usize>(
         mc_step_seconds,
         standard_step_seconds,
         kept,
+        refactored,
         dt: prep.dt,
     };
     Ok((result, config, s))

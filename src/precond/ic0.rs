@@ -285,6 +285,26 @@ fn grid_index(alpha: f64) -> usize {
         .unwrap_or(GRID - 1)
 }
 
+/// How a new matrix fitted a kept pattern ([`Ic0::refactor_from_weights`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PatternFit {
+    /// Entries of the new matrix's strict lower triangle.
+    pub entries: usize,
+    /// Of these, the ones outside the kept pattern, dropped from the factorisation.
+    pub dropped: usize,
+}
+
+impl PatternFit {
+    /// `dropped / entries` (0 for a matrix with no off-diagonal entries).
+    pub fn dropped_fraction(&self) -> f64 {
+        if self.entries == 0 {
+            0.0
+        } else {
+            self.dropped as f64 / self.entries as f64
+        }
+    }
+}
+
 impl Ic0 {
     /// Factorises the symmetric matrix `a` (CSR, or CSC, read as its transpose) in the
     /// default order, searching for the shift without a hint.
@@ -334,6 +354,169 @@ impl Ic0 {
         )?;
         let found = f.search(options.shift_hint)?;
         Ok(f.finish(found))
+    }
+
+    /// Factorises new values on this factor's pattern and elimination order: the symbolic
+    /// part (order, pattern, level-1 fill) is kept, only the numeric factorisation runs
+    /// again, its shift search starting from this factor's shift. What a time loop does
+    /// between two configurations whose neighbour graphs differ by a few pairs: each
+    /// entry of the new matrix's lower triangle that falls outside the kept pattern is
+    /// dropped (a preconditioner may be built from an approximation of the matrix; the
+    /// solver still applies the exact operator), and entries of the pattern that the new
+    /// matrix lacks are zero. [`PatternFit`] counts what was dropped, so that a caller can
+    /// rebuild the pattern when the graph has drifted (see [`PatternFit::dropped_fraction`]).
+    ///
+    /// `w` must have as many rows as this factor. On error (no shift works) this factor
+    /// is consumed.
+    pub fn refactor_from_weights(self, w: &CachedWeights) -> Result<(Self, PatternFit)> {
+        if w.form() != Form::Symmetric {
+            return Err(Error::invalid(
+                "matrix",
+                "incomplete Cholesky needs the symmetric form S, not the average A",
+            ));
+        }
+        self.refactor_rows(w.offsets(), w.indices(), w.values())
+    }
+
+    /// As [`Ic0::refactor_from_weights`] for a symmetric sprs matrix (CSR or CSC).
+    pub fn refactor(self, a: &CsMat<f64>) -> Result<(Self, PatternFit)> {
+        if a.cols() != a.rows() {
+            return Err(Error::invalid("matrix", "must be square"));
+        }
+        self.refactor_rows(a.indptr().raw_storage(), a.indices(), a.data())
+    }
+
+    fn refactor_rows<I: Ix>(
+        self,
+        ip: &[usize],
+        ind: &[I],
+        val: &[f64],
+    ) -> Result<(Self, PatternFit)> {
+        self.check_rows(ip)?;
+        let n = self.offsets.len() - 1;
+        // Every entry of the pattern is written: A's value, or zero where A has none.
+        let mut base = vec![0.0; self.cols.len()];
+        let fit = self.place(ip, ind, val, Some(&mut base));
+        let hint = self.shift;
+        let len = self.cols.len();
+        let (a, b) = (self.split[0], self.split[self.split.len() - 1]);
+        let mut f = Factoriser {
+            offsets: self.offsets,
+            cols: self.cols,
+            base,
+            work: self.vals,
+            best: vec![0.0; len],
+            w: vec![0.0; n],
+            wp: vec![0.0; (self.split.len() - 1) * a + b - a],
+            perm: self.perm,
+            split: self.split,
+            mid: self.mid,
+            par: self.par,
+            fill: self.fill,
+            attempts: 0,
+        };
+        let found = f.search((hint > 0.0).then_some(hint))?;
+        Ok((f.finish(found), fit))
+    }
+
+    /// How the symmetric form of `w` fits this factor's pattern, without factorising:
+    /// what [`Ic0::refactor_from_weights`] would drop. A caller decides from it whether
+    /// to refactor or to build anew.
+    pub fn fit_of_weights(&self, w: &CachedWeights) -> Result<PatternFit> {
+        self.check_rows(w.offsets())?;
+        Ok(self.place(w.offsets(), w.indices(), w.values(), None))
+    }
+
+    fn check_rows(&self, ip: &[usize]) -> Result<()> {
+        let n = self.offsets.len() - 1;
+        if ip.len() == n + 1 {
+            Ok(())
+        } else {
+            Err(Error::LengthMismatch {
+                what: "rows of the matrix refactorised",
+                expected: n,
+                got: ip.len().saturating_sub(1),
+            })
+        }
+    }
+
+    /// Places the new matrix's values on this factor's pattern (row i of the pattern from
+    /// row perm[i], its columns renumbered) into `out` (the pattern's length; `None`: only
+    /// count), blocks of rows in parallel, each written in place.
+    fn place<I: Ix>(
+        &self,
+        ip: &[usize],
+        ind: &[I],
+        val: &[f64],
+        out: Option<&mut [f64]>,
+    ) -> PatternFit {
+        let n = self.offsets.len() - 1;
+        let o = ip[0];
+        let nblocks = n.div_ceil(PATTERN_BLOCK);
+        let rows = |b: usize| b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK);
+        let mut slices: Vec<(usize, Option<&mut [f64]>)> = Vec::with_capacity(nblocks);
+        match out {
+            Some(out) => {
+                let mut rest = out;
+                for b in 0..nblocks {
+                    let r = rows(b);
+                    let len = self.offsets[r.end] - self.offsets[r.start];
+                    let (head, tail) = rest.split_at_mut(len);
+                    slices.push((b, Some(head)));
+                    rest = tail;
+                }
+            }
+            None => slices.extend((0..nblocks).map(|b| (b, None))),
+        }
+        let perm = self.perm.as_deref();
+        let inv = (!self.inv.is_empty()).then_some(&self.inv[..]);
+        // `slot[c]`: where column c sits in the current pattern row (u32::MAX: not in it).
+        let block = |slot: &mut Vec<u32>, (b, mut out): (usize, Option<&mut [f64]>)| {
+            let mut fit = PatternFit::default();
+            let first = self.offsets[b * PATTERN_BLOCK];
+            for i in rows(b) {
+                let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+                for (t, &c) in self.cols[lo..hi - 1].iter().enumerate() {
+                    slot[c as usize] = t as u32;
+                }
+                let old = perm.map_or(i, |p| p[i]);
+                let mut row = out.as_deref_mut().map(|v| &mut v[lo - first..hi - first]);
+                for q in ip[old] - o..ip[old + 1] - o {
+                    let j = inv.map_or(ind[q].ix(), |v| v[ind[q].ix()]);
+                    if j < i {
+                        fit.entries += 1;
+                        match slot[j] {
+                            u32::MAX => fit.dropped += 1,
+                            t => {
+                                if let Some(row) = row.as_deref_mut() {
+                                    row[t as usize] = val[q];
+                                }
+                            }
+                        }
+                    } else if j == i {
+                        if let Some(row) = row.as_deref_mut() {
+                            row[hi - 1 - lo] = val[q];
+                        }
+                    }
+                }
+                for &c in &self.cols[lo..hi - 1] {
+                    slot[c as usize] = u32::MAX;
+                }
+            }
+            fit
+        };
+        let init = || vec![u32::MAX; n];
+        let fits: Vec<PatternFit> = match self.par {
+            Par::Seq => {
+                let mut slot = init();
+                slices.into_iter().map(|s| block(&mut slot, s)).collect()
+            }
+            Par::Rayon => slices.into_par_iter().map_init(init, block).collect(),
+        };
+        fits.iter().fold(PatternFit::default(), |a, f| PatternFit {
+            entries: a.entries + f.entries,
+            dropped: a.dropped + f.dropped,
+        })
     }
 
     /// Factorises `a + alpha diag(a)` with exactly this shift; an error if a pivot fails.

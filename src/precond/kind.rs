@@ -119,6 +119,15 @@ pub struct PrecondSettings {
     /// Elimination order of IC(1) (default [`Ic0Ordering::Natural`]: with the level-1 fill
     /// the strong-first order of IC(0) buys nothing and makes the factor larger).
     pub ic1_ordering: Ic0Ordering,
+    /// When set, a [`crate::solver::VelocitySolver`] that rebuilds its ic0 or ic1 keeps the
+    /// previous factor's elimination order and pattern (the symbolic part) and factorises
+    /// the new matrix on it ([`Ic0::refactor_from_weights`]), as long as at most this
+    /// fraction of the new matrix's lower entries falls outside that pattern; beyond it the
+    /// factor is built anew. `None` (the default): every rebuild from scratch. On the moved
+    /// 2D lattices of docs/benchmarks.md one step drops 1.3e-3 (N = 10^5) and 3.8e-4 (10^6)
+    /// of the entries, with the iterations of a fresh factor or one more, at about half its
+    /// setup time.
+    pub ic_keep_pattern: Option<f64>,
 }
 
 impl PrecondSettings {
@@ -156,6 +165,7 @@ impl Default for PrecondSettings {
             ic0_ordering: Ic0Ordering::DEFAULT,
             ic0_shift_hint: None,
             ic1_ordering: Ic0Ordering::Natural,
+            ic_keep_pattern: None,
         }
     }
 }

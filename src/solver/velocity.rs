@@ -8,7 +8,10 @@ use crate::configuration::Configuration;
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::operator::{CachedWeights, Form, LinearOperator, Strategy};
 use crate::par::{for_each_row, Par};
-use crate::precond::{self, Exact, PrecondKind, PrecondSettings, Preconditioner, RebuildPolicy};
+use crate::precond::{
+    self, Exact, Ic0, IcFill, PatternFit, PrecondKind, PrecondSettings, Preconditioner,
+    RebuildPolicy,
+};
 
 /// What the Eq. (1) solve uses.
 ///
@@ -70,7 +73,9 @@ pub struct VelocitySolver {
     rhs: Vec<f64>,
     weights: Vec<f64>,
     check: Vec<f64>,
-    pc: Option<Box<dyn Preconditioner + Send>>,
+    pc: Option<Kept>,
+    /// How the last rebuild's matrix fitted the kept pattern, when it was refactorised on it.
+    last_fit: Option<PatternFit>,
     built_for: usize,
     solves_since_build: usize,
     first_iters: usize,
@@ -106,6 +111,7 @@ impl VelocitySolver {
             weights: Vec::new(),
             check: Vec::new(),
             pc: None,
+            last_fit: None,
             built_for: 0,
             solves_since_build: 0,
             first_iters: 0,
@@ -196,12 +202,32 @@ impl VelocitySolver {
         let weights = (needs_pmat || self.cfg.strategy == Strategy::CachedWeights)
             .then(|| CachedWeights::new(config, form));
         if rebuild {
-            let pmat = weights
-                .as_ref()
-                .filter(|_| needs_pmat)
-                .map(CachedWeights::to_csr);
-            let pc = self.build_preconditioner(config, form, pmat)?;
-            self.last_shift = pc.diagonal_shift();
+            let pc = match self.keep_pattern(form, n, weights.as_ref()) {
+                Some((old, w)) => {
+                    let (ic, fit) = old.refactor_from_weights(w)?;
+                    self.last_fit = Some(fit);
+                    Kept::Ic(Box::new(ic))
+                }
+                None => {
+                    self.last_fit = None;
+                    match (ic_fill(self.cfg.precond), &weights) {
+                        // IC from the weights in place (the factor of their CSR copy, bit
+                        // for bit), kept by its type for a later refactorisation.
+                        (Some(fill), Some(w)) if form == Form::Symmetric => {
+                            let opts = self.settings().ic_options(fill, self.par);
+                            Kept::Ic(Box::new(Ic0::from_weights(w, &opts)?))
+                        }
+                        _ => {
+                            let pmat = weights
+                                .as_ref()
+                                .filter(|_| needs_pmat)
+                                .map(CachedWeights::to_csr);
+                            Kept::Other(self.build_preconditioner(config, form, pmat)?)
+                        }
+                    }
+                }
+            };
+            self.last_shift = pc.get().diagonal_shift();
             self.pc = Some(pc);
             self.built_for = n;
             self.solves_since_build = 0;
@@ -212,7 +238,7 @@ impl VelocitySolver {
             Some(w) if self.cfg.strategy == Strategy::CachedWeights => Box::new(w),
             _ => config.operator(self.cfg.strategy, form),
         };
-        let pc = self.pc.as_deref().expect("built above");
+        let pc = self.pc.as_ref().expect("built above").get();
         let sys = LinearSystem {
             op: &*op,
             b: &self.rhs,
@@ -276,6 +302,39 @@ impl VelocitySolver {
         result
     }
 
+    /// How the matrix of the last rebuild fitted the kept pattern of
+    /// [`PrecondSettings::ic_keep_pattern`]: `Some` when that rebuild refactorised the
+    /// previous ic0/ic1 on its pattern, `None` when it built the preconditioner anew.
+    pub fn last_pattern_fit(&self) -> Option<PatternFit> {
+        self.last_fit
+    }
+
+    /// The previous IC factor and the weights to refactorise it with, when the settings ask
+    /// for a kept pattern and the new matrix fits it; `None` for a build from scratch.
+    fn keep_pattern<'w>(
+        &mut self,
+        form: Form,
+        n: usize,
+        weights: Option<&'w CachedWeights>,
+    ) -> Option<(Ic0, &'w CachedWeights)> {
+        let limit = self.cfg.settings.ic_keep_pattern?;
+        let fill = ic_fill(self.cfg.precond)?;
+        let w = weights.filter(|_| form == Form::Symmetric && self.built_for == n)?;
+        match self.pc.take() {
+            Some(Kept::Ic(old)) if old.fill() == fill => {
+                let fits = old
+                    .fit_of_weights(w)
+                    .is_ok_and(|f| f.dropped_fraction() <= limit);
+                if fits {
+                    Some((*old, w))
+                } else {
+                    None
+                }
+            }
+            _ => None,
+        }
+    }
+
     fn build_preconditioner<const D: usize>(
         &self,
         config: &Configuration<D>,
@@ -288,18 +347,23 @@ impl VelocitySolver {
         let pmat = pmat.unwrap_or_else(|| config.assemble_sparse(form));
         let blocks = (self.cfg.precond == PrecondKind::BlockJacobi)
             .then(|| config.spatial_blocks(self.cfg.settings.block_size));
-        let settings = PrecondSettings {
-            ic0_shift_hint: self.cfg.settings.ic0_shift_hint.or(self.last_shift),
-            ..self.cfg.settings
-        };
         precond::build(
             self.cfg.precond,
             &pmat,
             form == Form::Symmetric,
             blocks,
-            &settings,
+            &self.settings(),
             self.par,
         )
+    }
+
+    /// The settings of a build: the configured ones, IC's shift search starting from the
+    /// previous build's shift unless a hint was configured.
+    fn settings(&self) -> PrecondSettings {
+        PrecondSettings {
+            ic0_shift_hint: self.cfg.settings.ic0_shift_hint.or(self.last_shift),
+            ..self.cfg.settings
+        }
     }
 
     fn prepare_rhs<const D: usize>(
@@ -322,6 +386,31 @@ impl VelocitySolver {
                 }
             }
             Form::Average => self.rhs.copy_from_slice(v),
+        }
+    }
+}
+
+/// The fill of an incomplete Cholesky kind; `None` for the other kinds.
+fn ic_fill(kind: PrecondKind) -> Option<IcFill> {
+    match kind {
+        PrecondKind::Ic0 => Some(IcFill::Zero),
+        PrecondKind::Ic1 => Some(IcFill::Level1),
+        _ => None,
+    }
+}
+
+/// The preconditioner kept between solves: incomplete Cholesky by its type (so that a rebuild
+/// can refactorise it on its pattern), any other behind the trait.
+enum Kept {
+    Ic(Box<Ic0>),
+    Other(Box<dyn Preconditioner + Send>),
+}
+
+impl Kept {
+    fn get(&self) -> &dyn Preconditioner {
+        match self {
+            Kept::Ic(ic) => ic.as_ref(),
+            Kept::Other(pc) => pc.as_ref(),
         }
     }
 }

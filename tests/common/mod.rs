@@ -64,3 +64,38 @@ pub fn rel_two(a: &[f64], b: &[f64]) -> f64 {
     let n: f64 = b.iter().map(|x| x * x).sum();
     (d / n).sqrt()
 }
+
+/// P A P^T as a dense row-major matrix, for the elimination order `perm` (new -> old).
+pub fn dense_permuted(a: &sprs::CsMat<f64>, perm: &[usize]) -> Vec<f64> {
+    let n = a.rows();
+    let mut inv = vec![0; n];
+    for (new, &old) in perm.iter().enumerate() {
+        inv[old] = new;
+    }
+    let mut b = vec![0.0; n * n];
+    for (i, row) in a.outer_iterator().enumerate() {
+        for (j, &v) in row.iter() {
+            b[inv[i] * n + inv[j]] = v;
+        }
+    }
+    b
+}
+
+/// Incomplete Cholesky of the dense `b` on `mask` (row by row, the textbook formula):
+/// L_ij = (b_ij - sum_{k<j} L_ik L_jk) / L_jj on the mask, L_ii = sqrt(b_ii - sum L_ik^2).
+pub fn dense_ic(b: &[f64], mask: &[bool], n: usize) -> Vec<f64> {
+    let mut l = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..i {
+            if mask[i * n + j] {
+                let s: f64 = (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum();
+                l[i * n + j] = (b[i * n + j] - s) / l[j * n + j];
+            }
+        }
+        let s: f64 = (0..i).map(|k| l[i * n + k] * l[i * n + k]).sum();
+        let d = b[i * n + i] - s;
+        assert!(d > 0.0, "the reference fails at row {i}: {d}");
+        l[i * n + i] = d.sqrt();
+    }
+    l
+}

@@ -1,0 +1,266 @@
+//! Incomplete Cholesky refactorised on a kept pattern (`Ic0::refactor_from_weights`): what a
+//! time loop does when the particles have moved a little. Against a dense reference of
+//! the incomplete Cholesky of the new matrix restricted to the old pattern.
+
+mod common;
+
+use common::{config2, dense_ic, dense_permuted};
+use lmc_sph::operator::CachedWeights;
+use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, IcFill, PatternFit};
+use lmc_sph::prelude::*;
+use lmc_sph::problems::Arrangement;
+
+/// The (fill, order) pairs a time loop would keep: ic0 and ic1 in the orders that read the
+/// matrix differently (graph-free, coupling threshold, parts).
+fn variants() -> Vec<(IcFill, Ic0Ordering)> {
+    let parts = Ic0Ordering::Partitioned {
+        parts: 3,
+        threshold: 0.75,
+    };
+    vec![
+        (IcFill::Zero, Ic0Ordering::DEFAULT),
+        (IcFill::Zero, parts),
+        (IcFill::Level1, Ic0Ordering::Natural),
+        (IcFill::Level1, Ic0Ordering::DEFAULT),
+        (IcFill::Level1, parts),
+    ]
+}
+
+fn options(fill: IcFill, ordering: Ic0Ordering, par: Par) -> Ic0Options {
+    Ic0Options {
+        ordering,
+        fill,
+        par,
+        ..Default::default()
+    }
+}
+
+fn bits(m: &sprs::CsMat<f64>) -> (Vec<usize>, Vec<usize>, Vec<u64>) {
+    (
+        m.indptr().raw_storage().to_vec(),
+        m.indices().to_vec(),
+        m.data().iter().map(|x| x.to_bits()).collect(),
+    )
+}
+
+/// Refactorised on its own matrix, a factor is the one built from scratch, bit for bit
+/// (same pattern, same sums in the same order, same shift), and nothing is dropped.
+#[test]
+fn refactor_on_the_same_matrix_gives_the_fresh_factor() {
+    let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
+    let w = CachedWeights::new(&c, Form::Symmetric);
+    let n = c.len();
+    for (fill, ordering) in variants() {
+        let pc = Ic0::from_weights(&w, &options(fill, ordering, Par::Rayon)).unwrap();
+        let fresh = bits(&pc.factor());
+        let shift = pc.shift();
+        let (again, fit) = pc.refactor_from_weights(&w).unwrap();
+        let lower = (w.indices().len() - n) / 2;
+        assert_eq!(
+            fit,
+            PatternFit {
+                entries: lower,
+                dropped: 0
+            },
+            "{fill:?} {ordering:?}"
+        );
+        assert_eq!(bits(&again.factor()), fresh, "{fill:?} {ordering:?}");
+        assert_eq!(again.shift(), shift);
+    }
+}
+
+/// After the particles moved (sheared on from T = 1 to T = 1.03: neighbours at 3 spacings
+/// shift by about half a spacing, so pairs appear and vanish), the refactorised factor keeps
+/// the old pattern exactly, counts the new matrix's lower entries outside it (brute force,
+/// some of them), and its values are the dense incomplete Cholesky of the new matrix with
+/// those entries left out, to rounding (1e-12 of the largest entry: sums of a few dozen
+/// O(1) terms, as in tests/ic_fill.rs), with the shift it reports.
+#[test]
+fn refactor_after_a_move_is_the_incomplete_cholesky_of_the_new_matrix_on_the_old_pattern() {
+    let before = config2(Arrangement::Perturbed, 400, KernelKind::Gaussian, 1.0, 1.0);
+    let after = config2(Arrangement::Perturbed, 400, KernelKind::Gaussian, 1.0, 1.03);
+    let (w0, w1) = (
+        CachedWeights::new(&before, Form::Symmetric),
+        CachedWeights::new(&after, Form::Symmetric),
+    );
+    let a1 = w1.to_csr();
+    let n = a1.rows();
+    for (fill, ordering) in variants() {
+        let pc = Ic0::from_weights(&w0, &options(fill, ordering, Par::Rayon)).unwrap();
+        let old = pc.factor();
+        let perm = pc
+            .permutation()
+            .map_or_else(|| (0..n).collect(), <[usize]>::to_vec);
+        let mut mask = vec![false; n * n];
+        for (i, row) in old.outer_iterator().enumerate() {
+            for (j, _) in row.iter() {
+                mask[i * n + j] = true;
+            }
+        }
+        let mut b = dense_permuted(&a1, &perm);
+        let (mut entries, mut dropped) = (0, 0);
+        for i in 0..n {
+            for j in 0..i {
+                if b[i * n + j] != 0.0 {
+                    entries += 1;
+                    if !mask[i * n + j] {
+                        dropped += 1;
+                        b[i * n + j] = 0.0;
+                        b[j * n + i] = 0.0;
+                    }
+                }
+            }
+        }
+        assert!(
+            dropped > 0,
+            "{fill:?} {ordering:?}: the move changes the graph"
+        );
+        let counted = pc.fit_of_weights(&w1).unwrap();
+        let (pc, fit) = pc.refactor_from_weights(&w1).unwrap();
+        assert_eq!(
+            fit,
+            PatternFit { entries, dropped },
+            "{fill:?} {ordering:?}"
+        );
+        assert_eq!(counted, fit);
+        for i in 0..n {
+            b[i * n + i] *= 1.0 + pc.shift();
+        }
+        let reference = dense_ic(&b, &mask, n);
+        let scale = reference.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let l = pc.factor();
+        let mut held = vec![false; n * n];
+        for (i, row) in l.outer_iterator().enumerate() {
+            for (j, &v) in row.iter() {
+                held[i * n + j] = true;
+                let e = (v - reference[i * n + j]).abs();
+                assert!(
+                    e <= 1e-12 * scale,
+                    "{fill:?} {ordering:?} ({i}, {j}): {e:e}"
+                );
+            }
+        }
+        assert_eq!(held, mask, "{fill:?} {ordering:?}: the kept pattern");
+    }
+}
+
+/// The refactorisation gives the same bits sequentially and on pools of 1, 2 and 4 threads.
+#[test]
+fn refactor_is_bit_identical_for_any_thread_count() {
+    let before = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
+    let after = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.02);
+    let (w0, w1) = (
+        CachedWeights::new(&before, Form::Symmetric),
+        CachedWeights::new(&after, Form::Symmetric),
+    );
+    for (fill, ordering) in variants() {
+        let run = |par| {
+            let pc = Ic0::from_weights(&w0, &options(fill, ordering, par)).unwrap();
+            let (pc, fit) = pc.refactor_from_weights(&w1).unwrap();
+            (bits(&pc.factor()), fit)
+        };
+        let want = run(Par::Seq);
+        for threads in [1, 2, 4] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            assert!(
+                pool.install(|| run(Par::Rayon)) == want,
+                "{fill:?} {ordering:?}, {threads} threads"
+            );
+        }
+    }
+}
+
+/// A matrix of another size, and the averaging form, are refused with an error.
+#[test]
+fn refactor_refuses_a_matrix_that_does_not_fit() {
+    let c = config2(Arrangement::Perturbed, 400, KernelKind::Gaussian, 1.0, 1.0);
+    let other = config2(Arrangement::Perturbed, 441, KernelKind::Gaussian, 1.0, 1.0);
+    let w = CachedWeights::new(&c, Form::Symmetric);
+    let pc = Ic0::from_weights(&w, &Ic0Options::default()).unwrap();
+    let wo = CachedWeights::new(&other, Form::Symmetric);
+    assert!(matches!(
+        pc.fit_of_weights(&wo),
+        Err(Error::LengthMismatch { .. })
+    ));
+    let avg = CachedWeights::new(&c, Form::Average);
+    assert!(pc.clone().refactor_from_weights(&avg).is_err());
+    assert!(pc.clone().refactor(&wo.to_csr()).is_err());
+    let (_, fit) = pc.refactor(&w.to_csr()).unwrap();
+    assert_eq!(fit.dropped, 0);
+}
+
+/// A `VelocitySolver` asked to keep the pattern (`PrecondSettings::ic_keep_pattern`)
+/// refactorises its ic0/ic1 on it while the new matrix fits, and every solve still meets the
+/// tolerance measured by a fresh matrix-free application of A (the kept pattern only
+/// changes the preconditioner, never the operator). With a limit of 0 any dropped entry
+/// sends it back to a fresh build. A new particle count always builds anew.
+#[test]
+fn velocity_solver_keeps_the_pattern_while_the_matrix_fits() {
+    use lmc_sph::precond::{PrecondKind, PrecondSettings, RebuildPolicy};
+    use lmc_sph::solver::{Method, SolverOptions, VelocitySolver, VelocitySolverConfig};
+    let steps: Vec<_> = (0..4)
+        .map(|k| {
+            let t = 1.0 + 0.01 * k as f64;
+            config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, t)
+        })
+        .collect();
+    for precond in [PrecondKind::Ic0, PrecondKind::Ic1] {
+        for limit in [0.05, 0.0] {
+            let cfg = VelocitySolverConfig {
+                method: Method::Cg,
+                precond,
+                options: SolverOptions {
+                    rtol: 1e-10,
+                    ..Default::default()
+                },
+                settings: PrecondSettings {
+                    ic_keep_pattern: Some(limit),
+                    ..Default::default()
+                },
+                policy: RebuildPolicy::Always,
+                ..Default::default()
+            };
+            let mut solver = VelocitySolver::new(cfg, Par::Rayon).unwrap();
+            let mut xdot = common::shear_field(&steps[0]);
+            for (k, c) in steps.iter().enumerate() {
+                let v = common::shear_field(c);
+                let stats = solver.solve(c, &v, &mut xdot, 2).unwrap();
+                assert!(stats.true_residual <= 1e-10, "{precond} {limit} step {k}");
+                assert!(
+                    stats.true_residual_inf <= 1e-10,
+                    "{precond} {limit} step {k}"
+                );
+                match (k, solver.last_pattern_fit()) {
+                    (0, fit) => assert_eq!(fit, None),
+                    (_, Some(fit)) => {
+                        assert!(limit > 0.0, "{precond}: kept with a limit of 0");
+                        assert!(fit.dropped > 0 && fit.dropped_fraction() <= limit);
+                    }
+                    (_, None) => assert_eq!(limit, 0.0, "{precond} step {k}: built anew"),
+                }
+            }
+        }
+    }
+    // Another size: built anew, whatever the limit.
+    let cfg = VelocitySolverConfig {
+        method: Method::Cg,
+        precond: PrecondKind::Ic1,
+        settings: PrecondSettings {
+            ic_keep_pattern: Some(1.0),
+            ..Default::default()
+        },
+        policy: RebuildPolicy::Always,
+        ..Default::default()
+    };
+    let mut solver = VelocitySolver::new(cfg, Par::Rayon).unwrap();
+    for n in [900, 1024] {
+        let c = config2(Arrangement::Perturbed, n, KernelKind::Gaussian, 1.0, 1.0);
+        let v = common::shear_field(&c);
+        let mut xdot = v.clone();
+        solver.solve(&c, &v, &mut xdot, 2).unwrap();
+        assert_eq!(solver.last_pattern_fit(), None, "N = {n}");
+    }
+}
