@@ -1,4 +1,4 @@
-//! SPH estimates of the velocity gradient (grad v)_i, G[l][k] = d v_l / d x_k.
+//! SPH estimates of the velocity gradient (grad v)_i, `G[l][k]` = d v_l / d x_k.
 //!
 //! Both are difference forms, sum_j m_j (v_j - v_i) (x) grad_i W_ij, so a constant field has
 //! zero gradient exactly; they differ in the normalisation:

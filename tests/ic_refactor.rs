@@ -244,6 +244,24 @@ fn velocity_solver_keeps_the_pattern_while_the_matrix_fits() {
             }
         }
     }
+    // A limit that is no fraction is refused when the solver is made.
+    for bad in [f64::NAN, -1e-3, f64::INFINITY] {
+        let cfg = VelocitySolverConfig {
+            precond: PrecondKind::Ic1,
+            settings: PrecondSettings {
+                ic_keep_pattern: Some(bad),
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        assert!(
+            matches!(
+                VelocitySolver::new(cfg, Par::Rayon),
+                Err(Error::InvalidParameter { .. })
+            ),
+            "{bad}"
+        );
+    }
     // Another size: built anew, whatever the limit.
     let cfg = VelocitySolverConfig {
         method: Method::Cg,

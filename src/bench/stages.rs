@@ -9,7 +9,9 @@
 //! does), and the step measured is the one at the new positions, its solve warm-started from
 //! the previous xdot. The step is also measured with the previous step's preconditioner
 //! kept instead of a new one ([`KeptResult`]), as a time loop with a
-//! [`crate::precond::RebuildPolicy`] would run most steps.
+//! [`crate::precond::RebuildPolicy`] would run most steps, and with only its pattern kept
+//! and the factorisation done anew on it ([`RefactoredResult`]), as a time loop with
+//! [`crate::precond::PrecondSettings::ic_keep_pattern`] would.
 
 use std::sync::Arc;
 use std::time::Instant;

@@ -11,7 +11,7 @@ use std::sync::Mutex;
 /// about the pairs is kept between applications.
 ///
 /// The queries are amortised over groups: [`OnTheFly::new`] bins the particles into the
-/// cells of a coarse grid over the box (about [`GROUP_TARGET`] particles each). An
+/// cells of a coarse grid over the box (about 128 particles each). An
 /// application makes one kd-tree cube query per group (half side: the group's half extent
 /// plus the support), bins the candidates (positions from the tree, m_j x_j) on a small
 /// local grid in per-thread scratch, and evaluates each member's row over the local cells its

@@ -126,7 +126,9 @@ pub struct PrecondSettings {
     /// factor is built anew. `None` (the default): every rebuild from scratch. On the moved
     /// 2D lattices of docs/benchmarks.md one step drops 1.3e-3 (N = 10^5) and 3.8e-4 (10^6)
     /// of the entries, with the iterations of a fresh factor or one more, at about half its
-    /// setup time.
+    /// setup time; the iterations grow as the drift does (7 with a fresh factor, 10-11 at
+    /// 5e-3, up to 39 at 1e-2 in a 2D ic1 time loop at 10^5), so a limit of a few 1e-3 is
+    /// what pays (docs/solvers.md §2).
     pub ic_keep_pattern: Option<f64>,
 }
 

@@ -95,9 +95,18 @@ impl std::fmt::Debug for VelocitySolver {
 }
 
 impl VelocitySolver {
-    /// A solver; refuses a preconditioner unsound for the method and invalid options.
+    /// A solver; refuses a preconditioner unsound for the method and invalid options (a
+    /// negative or non-finite [`PrecondSettings::ic_keep_pattern`] among them).
     pub fn new(cfg: VelocitySolverConfig, par: Par) -> Result<Self> {
         cfg.options.validate()?;
+        if let Some(limit) = cfg.settings.ic_keep_pattern {
+            if !(limit.is_finite() && limit >= 0.0) {
+                return Err(Error::invalid(
+                    "ic_keep_pattern",
+                    format!("{limit} is no fraction of entries (finite, >= 0)"),
+                ));
+            }
+        }
         if !cfg.method.accepts(cfg.precond) {
             return Err(Error::invalid(
                 "preconditioner",
