@@ -516,36 +516,18 @@ pub fn measure_step<const D: usize>(
         PrecondKind::Ic1 => prep.ic1_shift,
         _ => None,
     };
-    let mut fastest = None::<[f64; 4]>;
-    let mut last = None;
-    // `try_best_within` only drives the runs (its time includes freeing the previous run's
-    // configuration and weights, first, so that every run sees the same memory); the step
-    // and its stages are timed inside.
-    let (_, runs) = try_best_within(reps, budget, || {
-        drop(last.take());
-        let mut x = prep.xdot_prev.clone();
-        let start = Instant::now();
-        let config = Configuration::new(particles.clone(), domain, kernel, Par::Rayon)?;
-        let t = Instant::now();
-        let s = CachedWeights::new(&config, Form::Symmetric);
-        let weights_seconds = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let pc = build_pc(&config, &s, kind, hint)?;
-        let precond_seconds = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let out = solve(&config, &s, &*pc, &prep.v, &mut x, ws, MAX_ITER)?;
-        let solve_seconds = t.elapsed().as_secs_f64();
-        let step = start.elapsed().as_secs_f64();
-        drop(pc);
-        if fastest.is_none_or(|f| step < f[0]) {
-            fastest = Some([step, weights_seconds, precond_seconds, solve_seconds]);
-        }
-        last = Some((config, s, out));
-        Ok::<(), Error>(())
-    })?;
-    let [mc_step_seconds, weights_seconds, precond_seconds, solve_seconds] =
-        fastest.expect("at least one run");
-    let (config, s, (stats, true_residual)) = last.expect("at least one run");
+    let (fresh, runs, config, s) = timed_steps(
+        prep,
+        &particles,
+        kernel,
+        reps,
+        budget,
+        ws,
+        || (),
+        |(), config, s| Ok((build_pc(config, s, kind, hint)?, ())),
+    )?;
+    let [mc_step_seconds, weights_seconds, precond_seconds, solve_seconds] = fresh.seconds;
+    let (stats, true_residual) = (fresh.stats, fresh.true_residual);
     // The standard step exactly as many times as the MC step (a best of more runs would be
     // lower by luck alone, and bias the ratio).
     let (standard_step_seconds, _) = try_best_within(runs, 0.0, || {
@@ -590,38 +572,28 @@ pub fn measure_step<const D: usize>(
     let refactored = if kind == prep.kept_kind() && (D == 2 || case.n <= KEPT_3D_MAX_N) {
         drop(s);
         drop(config);
-        let mut fastest = None::<RefactoredResult>;
-        let mut last = None;
-        try_best_within(runs, 0.0, || {
-            drop(last.take());
-            let prev = (*prep.kept).clone();
-            let mut x = prep.xdot_prev.clone();
-            let start = Instant::now();
-            let config = Configuration::new(particles.clone(), domain, kernel, Par::Rayon)?;
-            let s = CachedWeights::new(&config, Form::Symmetric);
-            let t = Instant::now();
-            let (pc, fit) = prev.refactor_from_weights(&s)?;
-            let precond_seconds = t.elapsed().as_secs_f64();
-            let t = Instant::now();
-            let (stats, true_residual) = solve(&config, &s, &pc, &prep.v, &mut x, ws, MAX_ITER)?;
-            let solve_seconds = t.elapsed().as_secs_f64();
-            let step_seconds = start.elapsed().as_secs_f64();
-            drop(pc);
-            if fastest.is_none_or(|f| step_seconds < f.step_seconds) {
-                fastest = Some(RefactoredResult {
-                    dropped_fraction: fit.dropped_fraction(),
-                    precond_seconds,
-                    iterations: stats.iterations,
-                    solve_seconds,
-                    step_seconds,
-                    true_residual,
-                });
-            }
-            last = Some((config, s));
-            Ok::<(), Error>(())
-        })?;
-        let (c, w) = last.expect("at least one run");
-        (fastest, c, w)
+        let (run, _, config, s) = timed_steps(
+            prep,
+            &particles,
+            kernel,
+            runs,
+            0.0,
+            ws,
+            || (*prep.kept).clone(),
+            |prev, _, s| {
+                let (pc, fit) = prev.refactor_from_weights(s)?;
+                Ok((Box::new(pc), fit))
+            },
+        )?;
+        let result = RefactoredResult {
+            dropped_fraction: run.extra.dropped_fraction(),
+            precond_seconds: run.seconds[2],
+            iterations: run.stats.iterations,
+            solve_seconds: run.seconds[3],
+            step_seconds: run.seconds[0],
+            true_residual: run.true_residual,
+        };
+        (Some(result), config, s)
     } else {
         (None, config, s)
     };
@@ -652,6 +624,71 @@ pub fn measure_step<const D: usize>(
         dt: prep.dt,
     };
     Ok((result, config, s))
+}
+
+/// The fastest of the timed runs of one mass-conserving step ([`timed_steps`]).
+struct StepRun<T> {
+    /// Whole step, weights, preconditioner and solve, seconds.
+    seconds: [f64; 4],
+    /// The solve's statistics (the same in every run: same input, same bits).
+    stats: SolveStats,
+    /// ||v - A xdot|| / ||v|| after it.
+    true_residual: f64,
+    /// What the preconditioner's maker returned beside it.
+    extra: T,
+}
+
+/// Runs the mass-conserving step at least `min_runs` times and until `budget` seconds are
+/// spent ([`try_best_within`]; a budget of 0 runs it exactly `min_runs` times), each run timed
+/// as one sequence: the configuration, the weights, the preconditioner `pc` makes from them
+/// (and from what `untimed` prepared before the clock started), the warm-started solve. Each
+/// run first frees the previous one's configuration and weights, so that every run sees the
+/// same memory. Returns the fastest run, the number of runs, and the last configuration and
+/// weights.
+#[allow(clippy::too_many_arguments)]
+fn timed_steps<const D: usize, P, T>(
+    prep: &Prepared<D>,
+    particles: &Particles<D>,
+    kernel: Kernel,
+    min_runs: usize,
+    budget: f64,
+    ws: &mut Workspace,
+    mut untimed: impl FnMut() -> P,
+    mut pc: impl FnMut(P, &Configuration<D>, &CachedWeights) -> Result<(Box<dyn Preconditioner>, T)>,
+) -> Result<(StepRun<T>, usize, Configuration<D>, CachedWeights)> {
+    let domain = Domain::<D>::periodic_unit();
+    let mut fastest: Option<StepRun<T>> = None;
+    let mut last = None;
+    let (_, runs) = try_best_within(min_runs, budget, || {
+        drop(last.take());
+        let input = untimed();
+        let mut x = prep.xdot_prev.clone();
+        let start = Instant::now();
+        let config = Configuration::new(particles.clone(), domain, kernel, Par::Rayon)?;
+        let t = Instant::now();
+        let s = CachedWeights::new(&config, Form::Symmetric);
+        let weights = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let (p, extra) = pc(input, &config, &s)?;
+        let precond = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let (stats, true_residual) = solve(&config, &s, &*p, &prep.v, &mut x, ws, MAX_ITER)?;
+        let solve_seconds = t.elapsed().as_secs_f64();
+        let step = start.elapsed().as_secs_f64();
+        drop(p);
+        if fastest.as_ref().is_none_or(|f| step < f.seconds[0]) {
+            fastest = Some(StepRun {
+                seconds: [step, weights, precond, solve_seconds],
+                stats,
+                true_residual,
+                extra,
+            });
+        }
+        last = Some((config, s));
+        Ok::<(), Error>(())
+    })?;
+    let (config, s) = last.expect("at least one run");
+    Ok((fastest.expect("at least one run"), runs, config, s))
 }
 
 /// One operator application of one strategy.
