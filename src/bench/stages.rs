@@ -26,9 +26,7 @@ use crate::neighbours::{CellList, KdTreeSearch, NeighbourList};
 use crate::operator::{CachedWeights, Form, LinearOperator, Strategy};
 use crate::par::Par;
 use crate::particles::Particles;
-use crate::precond::{
-    self, Ic0, Ic0Ordering, IcFill, PrecondKind, PrecondSettings, Preconditioner,
-};
+use crate::precond::{self, Ic0, Ic0Ordering, PrecondKind, PrecondSettings, Preconditioner};
 use crate::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
 use crate::solver::{cg, LinearSystem, SolveStats, SolverOptions, StopReason, Workspace};
 
@@ -243,11 +241,9 @@ fn build_pc<const D: usize>(
 
 /// Incomplete Cholesky of `kind` (ic0, or ic1 in [`IC1_ORDERING`]) from the weights in place.
 fn build_ic(weights: &CachedWeights, kind: PrecondKind, shift_hint: Option<f64>) -> Result<Ic0> {
-    let fill = match kind {
-        PrecondKind::Ic0 => IcFill::Zero,
-        PrecondKind::Ic1 => IcFill::Level1,
-        _ => return Err(Error::invalid("preconditioner", format!("{kind} is no IC"))),
-    };
+    let fill = kind
+        .ic_fill()
+        .ok_or_else(|| Error::invalid("preconditioner", format!("{kind} is no IC")))?;
     Ic0::from_weights(
         weights,
         &step_settings(shift_hint).ic_options(fill, Par::Rayon),

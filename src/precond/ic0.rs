@@ -336,12 +336,7 @@ impl Ic0 {
     /// sprs matrix (0.26 s of a 2D N = 10^6 step, docs/benchmarks.md). An error for the
     /// averaging form (A is not symmetric).
     pub fn from_weights(w: &CachedWeights, options: &Ic0Options) -> Result<Self> {
-        if w.form() != Form::Symmetric {
-            return Err(Error::invalid(
-                "matrix",
-                "incomplete Cholesky needs the symmetric form S, not the average A",
-            ));
-        }
+        check_symmetric(w)?;
         let ip = w.offsets();
         let mut f = Factoriser::from_rows(
             ip.len() - 1,
@@ -369,12 +364,7 @@ impl Ic0 {
     /// `w` must have as many rows as this factor. On error (no shift works) this factor
     /// is consumed.
     pub fn refactor_from_weights(self, w: &CachedWeights) -> Result<(Self, PatternFit)> {
-        if w.form() != Form::Symmetric {
-            return Err(Error::invalid(
-                "matrix",
-                "incomplete Cholesky needs the symmetric form S, not the average A",
-            ));
-        }
+        check_symmetric(w)?;
         self.refactor_rows(w.offsets(), w.indices(), w.values())
     }
 
@@ -393,28 +383,21 @@ impl Ic0 {
         val: &[f64],
     ) -> Result<(Self, PatternFit)> {
         self.check_rows(ip)?;
-        let n = self.offsets.len() - 1;
         // Every entry of the pattern is written: A's value, or zero where A has none.
         let mut base = vec![0.0; self.cols.len()];
         let fit = self.place(ip, ind, val, Some(&mut base));
         let hint = self.shift;
-        let len = self.cols.len();
-        let (a, b) = (self.split[0], self.split[self.split.len() - 1]);
-        let mut f = Factoriser {
-            offsets: self.offsets,
-            cols: self.cols,
+        let mut f = Factoriser::on_pattern(
+            self.offsets,
+            self.cols,
             base,
-            work: self.vals,
-            best: vec![0.0; len],
-            w: vec![0.0; n],
-            wp: vec![0.0; (self.split.len() - 1) * a + b - a],
-            perm: self.perm,
-            split: self.split,
-            mid: self.mid,
-            par: self.par,
-            fill: self.fill,
-            attempts: 0,
-        };
+            self.vals,
+            self.perm,
+            self.split,
+            self.mid,
+            self.par,
+            self.fill,
+        );
         let found = f.search((hint > 0.0).then_some(hint))?;
         Ok((f.finish(found), fit))
     }
@@ -678,6 +661,18 @@ struct Factoriser {
     attempts: usize,
 }
 
+/// Incomplete Cholesky factorises the symmetric form S of the weights, never the average A.
+fn check_symmetric(w: &CachedWeights) -> Result<()> {
+    if w.form() == Form::Symmetric {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            "matrix",
+            "incomplete Cholesky needs the symmetric form S, not the average A",
+        ))
+    }
+}
+
 fn check_threshold(threshold: f64) -> Result<()> {
     if threshold > 0.0 && threshold <= 1.0 {
         Ok(())
@@ -848,11 +843,40 @@ impl Factoriser {
                 lo + cols[lo..hi].partition_point(|&c| (c as usize) < a)
             })
             .collect();
-        Ok(Factoriser {
+        Ok(Factoriser::on_pattern(
             offsets,
             cols,
             base,
-            work: vec![0.0; len],
+            vec![0.0; len],
+            perm,
+            split,
+            mid,
+            par,
+            fill,
+        ))
+    }
+
+    /// A factoriser of the values `base` on a built pattern, writing its attempts into
+    /// `work` (the pattern's length; its old contents are overwritten), with fresh scratch.
+    #[allow(clippy::too_many_arguments)]
+    fn on_pattern(
+        offsets: Vec<usize>,
+        cols: Vec<u32>,
+        base: Vec<f64>,
+        work: Vec<f64>,
+        perm: Option<Vec<usize>>,
+        split: Vec<usize>,
+        mid: Vec<usize>,
+        par: Par,
+        fill: IcFill,
+    ) -> Self {
+        let (n, len) = (offsets.len() - 1, cols.len());
+        let (a, b) = (split[0], split[split.len() - 1]);
+        Factoriser {
+            offsets,
+            cols,
+            base,
+            work,
             best: vec![0.0; len],
             w: vec![0.0; n],
             wp: vec![0.0; (split.len() - 1) * a + b - a],
@@ -862,7 +886,7 @@ impl Factoriser {
             par,
             fill,
             attempts: 0,
-        })
+        }
     }
 
     /// One factorisation of the shifted matrix into `work`; on failure the failing row and

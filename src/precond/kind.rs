@@ -65,6 +65,15 @@ impl PrecondKind {
         }
     }
 
+    /// The fill of an incomplete Cholesky kind (ic0, ic1); `None` for the other kinds.
+    pub fn ic_fill(self) -> Option<IcFill> {
+        match self {
+            PrecondKind::Ic0 => Some(IcFill::Zero),
+            PrecondKind::Ic1 => Some(IcFill::Level1),
+            _ => None,
+        }
+    }
+
     /// True when the preconditioner is symmetric positive definite for an SPD matrix (what CG
     /// and MINRES need).
     pub fn is_symmetric(self) -> bool {

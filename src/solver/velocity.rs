@@ -9,8 +9,7 @@ use crate::error::{check_finite, check_len, Error, Result};
 use crate::operator::{CachedWeights, Form, LinearOperator, Strategy};
 use crate::par::{for_each_row, Par};
 use crate::precond::{
-    self, Exact, Ic0, IcFill, PatternFit, PrecondKind, PrecondSettings, Preconditioner,
-    RebuildPolicy,
+    self, Exact, Ic0, PatternFit, PrecondKind, PrecondSettings, Preconditioner, RebuildPolicy,
 };
 
 /// What the Eq. (1) solve uses.
@@ -219,7 +218,7 @@ impl VelocitySolver {
                 }
                 None => {
                     self.last_fit = None;
-                    match (ic_fill(self.cfg.precond), &weights) {
+                    match (self.cfg.precond.ic_fill(), &weights) {
                         // IC from the weights in place (the factor of their CSR copy, bit
                         // for bit), kept by its type for a later refactorisation.
                         (Some(fill), Some(w)) if form == Form::Symmetric => {
@@ -327,7 +326,7 @@ impl VelocitySolver {
         weights: Option<&'w CachedWeights>,
     ) -> Option<(Ic0, &'w CachedWeights)> {
         let limit = self.cfg.settings.ic_keep_pattern?;
-        let fill = ic_fill(self.cfg.precond)?;
+        let fill = self.cfg.precond.ic_fill()?;
         let w = weights.filter(|_| form == Form::Symmetric && self.built_for == n)?;
         match self.pc.take() {
             Some(Kept::Ic(old)) if old.fill() == fill => {
@@ -396,15 +395,6 @@ impl VelocitySolver {
             }
             Form::Average => self.rhs.copy_from_slice(v),
         }
-    }
-}
-
-/// The fill of an incomplete Cholesky kind; `None` for the other kinds.
-fn ic_fill(kind: PrecondKind) -> Option<IcFill> {
-    match kind {
-        PrecondKind::Ic0 => Some(IcFill::Zero),
-        PrecondKind::Ic1 => Some(IcFill::Level1),
-        _ => None,
     }
 }
 
