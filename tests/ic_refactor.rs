@@ -6,7 +6,7 @@ mod common;
 
 use common::{config2, dense_ic, dense_permuted};
 use lmc_sph::operator::CachedWeights;
-use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, IcFill, PatternFit};
+use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, IcFill, PatternFit, RefactorBuffers};
 use lmc_sph::prelude::*;
 use lmc_sph::problems::Arrangement;
 
@@ -169,6 +169,54 @@ fn refactor_is_bit_identical_for_any_thread_count() {
                 pool.install(|| run(Par::Rayon)) == want,
                 "{fill:?} {ordering:?}, {threads} threads"
             );
+        }
+    }
+}
+
+/// What a time loop reuses gives what a fresh allocation gives, bit for bit: the cached
+/// weights written into another step's buffer (longer, shorter, full of old values), and
+/// three refactorisations in a row through one `RefactorBuffers` (the second and third
+/// write into the buffers the first left, which hold an older factor's values).
+#[test]
+fn reused_buffers_give_the_bits_of_fresh_ones() {
+    let steps: Vec<_> = [1.0, 1.01, 1.02, 1.03]
+        .iter()
+        .map(|&t| config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, t))
+        .collect();
+    let fresh: Vec<CachedWeights> = steps
+        .iter()
+        .map(|c| CachedWeights::new(c, Form::Symmetric))
+        .collect();
+    let value_bits = |w: &CachedWeights| w.values().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for (k, c) in steps.iter().enumerate() {
+        for junk in [vec![f64::NAN; 5], vec![7.5; fresh[k].values().len() + 1000]] {
+            let w = CachedWeights::new_reusing(c, Form::Symmetric, junk);
+            assert_eq!(value_bits(&w), value_bits(&fresh[k]), "step {k}");
+            assert_eq!(w.indices(), fresh[k].indices());
+            assert_eq!(w.offsets(), fresh[k].offsets());
+        }
+    }
+    let reused =
+        CachedWeights::new_reusing(&steps[1], Form::Symmetric, fresh[0].clone().into_values());
+    assert_eq!(value_bits(&reused), value_bits(&fresh[1]));
+    for (fill, ordering) in variants() {
+        let opts = options(fill, ordering, Par::Rayon);
+        let (mut a, mut b) = (
+            Ic0::from_weights(&fresh[0], &opts).unwrap(),
+            Ic0::from_weights(&fresh[0], &opts).unwrap(),
+        );
+        let mut bufs = RefactorBuffers::default();
+        for (k, w) in fresh.iter().enumerate().skip(1) {
+            let (x, fa) = a.refactor_from_weights(w).unwrap();
+            let (y, fb) = b.refactor_from_weights_reusing(w, &mut bufs).unwrap();
+            assert_eq!(fa, fb, "{fill:?} {ordering:?} step {k}");
+            assert_eq!(
+                bits(&x.factor()),
+                bits(&y.factor()),
+                "{fill:?} {ordering:?} step {k}"
+            );
+            assert_eq!(x.shift(), y.shift());
+            (a, b) = (x, y);
         }
     }
 }

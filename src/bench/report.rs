@@ -418,7 +418,8 @@ impl Report {
              (`lists` = cell grid + rows, as the configuration builds them; the kd-tree \
              serves on-the-fly queries); `std step`: `Configuration::new` (tree + lists + \
              density) as a whole; \
-             `weights`: S stored as CSR; `pc setup`: factorisation from the weights \
+             `weights`: S stored as CSR (in the MC step, into the previous run's buffer: \
+             `CachedWeights::new_reusing`, as `VelocitySolver` does in a time loop); `pc setup`: factorisation from the weights \
              in place (the shift search from the previous step's shift of the same kind, as in \
              a time loop; ic1 in parallel slabs of the Morton order, `IC1_ORDERING`); `solve`: warm-started CG (right-hand side included); `MC step`: the \
              whole mass-conserving step timed as one sequence (configuration, weights, \
@@ -516,7 +517,8 @@ impl Report {
                 s,
                 "\nThe same step keeping only the previous step's *pattern* (the symbolic part of \
                  its incomplete Cholesky: elimination order, pattern, level-1 fill) and \
-                 factorising the new weights on it (`Ic0::refactor_from_weights`; what a time \
+                 factorising the new weights on it (`Ic0::refactor_from_weights_reusing`, its two \
+                 value buffers kept from run to run as a time loop keeps them; what a time \
                  loop can do while the neighbour graph barely changes): configuration, weights, \
                  numeric factorisation and the warm-started solve, timed as one sequence, as \
                  many times as the fresh step. `dropped`: the share of the new weights' lower \

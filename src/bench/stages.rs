@@ -26,7 +26,9 @@ use crate::neighbours::{CellList, KdTreeSearch, NeighbourList};
 use crate::operator::{CachedWeights, Form, LinearOperator, Strategy};
 use crate::par::Par;
 use crate::particles::Particles;
-use crate::precond::{self, Ic0, Ic0Ordering, PrecondKind, PrecondSettings, Preconditioner};
+use crate::precond::{
+    self, Ic0, Ic0Ordering, PrecondKind, PrecondSettings, Preconditioner, RefactorBuffers,
+};
 use crate::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
 use crate::solver::{cg, LinearSystem, SolveStats, SolverOptions, StopReason, Workspace};
 
@@ -423,7 +425,7 @@ pub struct KeptResult {
 
 /// A mass-conserving step that keeps the previous step's *pattern* (elimination order,
 /// pattern and level-1 fill of its incomplete Cholesky) and factorises the new weights on it
-/// ([`Ic0::refactor_from_weights`]): configuration, weights, numeric factorisation and the
+/// ([`Ic0::refactor_from_weights_reusing`], its buffers kept from run to run): configuration, weights, numeric factorisation and the
 /// warm-started solve, timed as one sequence, as many times as the fresh MC step.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RefactoredResult {
@@ -568,6 +570,8 @@ pub fn measure_step<const D: usize>(
     let refactored = if kind == prep.kept_kind() && (D == 2 || case.n <= KEPT_3D_MAX_N) {
         drop(s);
         drop(config);
+        // The factorisation's buffers outlive the runs, as a time loop keeps them.
+        let mut bufs = RefactorBuffers::default();
         let (run, _, config, s) = timed_steps(
             prep,
             &particles,
@@ -577,7 +581,7 @@ pub fn measure_step<const D: usize>(
             ws,
             || (*prep.kept).clone(),
             |prev, _, s| {
-                let (pc, fit) = prev.refactor_from_weights(s)?;
+                let (pc, fit) = prev.refactor_from_weights_reusing(s, &mut bufs)?;
                 Ok((Box::new(pc), fit))
             },
         )?;
@@ -638,9 +642,10 @@ struct StepRun<T> {
 /// spent ([`try_best_within`]; a budget of 0 runs it exactly `min_runs` times), each run timed
 /// as one sequence: the configuration, the weights, the preconditioner `pc` makes from them
 /// (and from what `untimed` prepared before the clock started), the warm-started solve. Each
-/// run first frees the previous one's configuration and weights, so that every run sees the
-/// same memory. Returns the fastest run, the number of runs, and the last configuration and
-/// weights.
+/// run first frees the previous one's configuration and writes its weights into the previous
+/// run's buffer (`CachedWeights::new_reusing`, as `VelocitySolver` does in a time loop), so
+/// that every run but the first sees the same memory. Returns the fastest run, the number of
+/// runs, and the last configuration and weights.
 #[allow(clippy::too_many_arguments)]
 fn timed_steps<const D: usize, P, T>(
     prep: &Prepared<D>,
@@ -654,15 +659,18 @@ fn timed_steps<const D: usize, P, T>(
 ) -> Result<(StepRun<T>, usize, Configuration<D>, CachedWeights)> {
     let domain = Domain::<D>::periodic_unit();
     let mut fastest: Option<StepRun<T>> = None;
-    let mut last = None;
+    let mut last: Option<(Configuration<D>, CachedWeights)> = None;
     let (_, runs) = try_best_within(min_runs, budget, || {
-        drop(last.take());
+        let spare = last.take().map_or_else(Vec::new, |(c, s)| {
+            drop(c);
+            s.into_values()
+        });
         let input = untimed();
         let mut x = prep.xdot_prev.clone();
         let start = Instant::now();
         let config = Configuration::new(particles.clone(), domain, kernel, Par::Rayon)?;
         let t = Instant::now();
-        let s = CachedWeights::new(&config, Form::Symmetric);
+        let s = CachedWeights::new_reusing(&config, Form::Symmetric, spare);
         let weights = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let (p, extra) = pc(input, &config, &s)?;

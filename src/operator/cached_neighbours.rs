@@ -179,8 +179,8 @@ mod tests {
                 }
                 for form in [Form::Average, Form::Symmetric] {
                     let w = (
-                        crate::operator::CachedWeights::new_on(&c, form, true),
-                        crate::operator::CachedWeights::new_on(&c, form, false),
+                        crate::operator::CachedWeights::new_on(&c, form, true, Vec::new()),
+                        crate::operator::CachedWeights::new_on(&c, form, false, Vec::new()),
                     );
                     for (p, q) in w.0.values().iter().zip(w.1.values()) {
                         assert_eq!(p.to_bits(), q.to_bits(), "weights {kind} D={D}");

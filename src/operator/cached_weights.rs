@@ -21,17 +21,39 @@ pub struct CachedWeights {
 impl CachedWeights {
     /// Evaluates and stores the coefficients of `config`'s operator in `form`.
     pub fn new<const D: usize>(config: &Configuration<D>, form: Form) -> Self {
-        Self::new_on(config, form, crate::simd::wide())
+        Self::new_on(config, form, crate::simd::wide(), Vec::new())
     }
 
-    /// [`Self::new`], with the AVX2 build allowed or not.
+    /// [`Self::new`] into `values`' memory (its contents are overwritten; the same bits as
+    /// [`Self::new`]): a time loop hands back the previous step's [`Self::into_values`] and
+    /// asks the allocator for nothing new while the lists do not grow.
+    pub fn new_reusing<const D: usize>(
+        config: &Configuration<D>,
+        form: Form,
+        values: Vec<f64>,
+    ) -> Self {
+        Self::new_on(config, form, crate::simd::wide(), values)
+    }
+
+    /// The coefficients' buffer, for [`Self::new_reusing`].
+    pub fn into_values(self) -> Vec<f64> {
+        self.values
+    }
+
+    /// [`Self::new`], with the AVX2 build allowed or not, into `values`' memory.
     pub(crate) fn new_on<const D: usize>(
         config: &Configuration<D>,
         form: Form,
         wide: bool,
+        mut values: Vec<f64>,
     ) -> Self {
         let list = config.neighbours();
-        let mut values = vec![0.0; list.nnz()];
+        // Every entry is written by the fill; fresh memory comes zeroed from the allocator.
+        if values.capacity() < list.nnz() {
+            values = vec![0.0; list.nnz()];
+        } else {
+            values.resize(list.nnz(), 0.0);
+        }
         dispatch(
             config.kernel(),
             Fill {

@@ -305,6 +305,18 @@ impl PatternFit {
     }
 }
 
+/// The value buffers of a refactorisation, kept between time steps (as
+/// [`crate::solver::VelocitySolver`] does) so that [`Ic0::refactor_from_weights_reusing`]
+/// writes into memory it already has: fresh pages cost more than the factorisation's
+/// writes on a VM (`examples/step_allocations.rs` measures it). Empty at first; each
+/// refactorisation leaves two buffers of the factor's length here (memory that a
+/// refactorisation needs anyway: the peak does not grow, what is held between steps does).
+#[derive(Debug, Default)]
+pub struct RefactorBuffers {
+    base: Vec<f64>,
+    best: Vec<f64>,
+}
+
 impl Ic0 {
     /// Factorises the symmetric matrix `a` (CSR, or CSC, read as its transpose) in the
     /// default order, searching for the shift without a hint.
@@ -364,8 +376,20 @@ impl Ic0 {
     /// `w` must have as many rows as this factor. On error (no shift works) this factor
     /// is consumed.
     pub fn refactor_from_weights(self, w: &CachedWeights) -> Result<(Self, PatternFit)> {
+        self.refactor_from_weights_reusing(w, &mut RefactorBuffers::default())
+    }
+
+    /// [`Ic0::refactor_from_weights`] with the factorisation's two value buffers taken from
+    /// `bufs` and handed back there (the old factor's values among them): a time loop that
+    /// keeps `bufs` asks the allocator for no new memory of the factor's size. The same bits
+    /// as [`Ic0::refactor_from_weights`], whatever the buffers held.
+    pub fn refactor_from_weights_reusing(
+        self,
+        w: &CachedWeights,
+        bufs: &mut RefactorBuffers,
+    ) -> Result<(Self, PatternFit)> {
         check_symmetric(w)?;
-        self.refactor_rows(w.offsets(), w.indices(), w.values())
+        self.refactor_rows(w.offsets(), w.indices(), w.values(), bufs)
     }
 
     /// As [`Ic0::refactor_from_weights`] for a symmetric sprs matrix (CSR or CSC).
@@ -373,7 +397,8 @@ impl Ic0 {
         if a.cols() != a.rows() {
             return Err(Error::invalid("matrix", "must be square"));
         }
-        self.refactor_rows(a.indptr().raw_storage(), a.indices(), a.data())
+        let bufs = &mut RefactorBuffers::default();
+        self.refactor_rows(a.indptr().raw_storage(), a.indices(), a.data(), bufs)
     }
 
     fn refactor_rows<I: Ix>(
@@ -381,10 +406,18 @@ impl Ic0 {
         ip: &[usize],
         ind: &[I],
         val: &[f64],
+        bufs: &mut RefactorBuffers,
     ) -> Result<(Self, PatternFit)> {
         self.check_rows(ip)?;
-        // Every entry of the pattern is written: A's value, or zero where A has none.
-        let mut base = vec![0.0; self.cols.len()];
+        let len = self.cols.len();
+        // Every entry of the pattern is written by `place`: A's value, or zero where A has
+        // none. The best attempt's buffer is written whole before it is read.
+        let (mut base, mut best) = (
+            std::mem::take(&mut bufs.base),
+            std::mem::take(&mut bufs.best),
+        );
+        base.resize(len, 0.0);
+        best.resize(len, 0.0);
         let fit = self.place(ip, ind, val, Some(&mut base));
         let hint = self.shift;
         let mut f = Factoriser::on_pattern(
@@ -392,6 +425,7 @@ impl Ic0 {
             self.cols,
             base,
             self.vals,
+            best,
             self.perm,
             self.split,
             self.mid,
@@ -399,6 +433,8 @@ impl Ic0 {
             self.fill,
         );
         let found = f.search((hint > 0.0).then_some(hint))?;
+        bufs.base = std::mem::take(&mut f.base);
+        bufs.best = std::mem::take(&mut f.work);
         Ok((f.finish(found), fit))
     }
 
@@ -464,6 +500,9 @@ impl Ic0 {
                 }
                 let old = perm.map_or(i, |p| p[i]);
                 let mut row = out.as_deref_mut().map(|v| &mut v[lo - first..hi - first]);
+                if let Some(row) = row.as_deref_mut() {
+                    row.fill(0.0); // the fill entries (and a reused buffer's old values)
+                }
                 for q in ip[old] - o..ip[old + 1] - o {
                     let j = inv.map_or(ind[q].ix(), |v| v[ind[q].ix()]);
                     if j < i {
@@ -848,6 +887,7 @@ impl Factoriser {
             cols,
             base,
             vec![0.0; len],
+            vec![0.0; len],
             perm,
             split,
             mid,
@@ -857,27 +897,30 @@ impl Factoriser {
     }
 
     /// A factoriser of the values `base` on a built pattern, writing its attempts into
-    /// `work` (the pattern's length; its old contents are overwritten), with fresh scratch.
+    /// `work` and keeping the best in `best` (both the pattern's length; their old contents
+    /// are overwritten), with fresh scratch.
     #[allow(clippy::too_many_arguments)]
     fn on_pattern(
         offsets: Vec<usize>,
         cols: Vec<u32>,
         base: Vec<f64>,
         work: Vec<f64>,
+        best: Vec<f64>,
         perm: Option<Vec<usize>>,
         split: Vec<usize>,
         mid: Vec<usize>,
         par: Par,
         fill: IcFill,
     ) -> Self {
-        let (n, len) = (offsets.len() - 1, cols.len());
+        let n = offsets.len() - 1;
+        debug_assert!(base.len() == cols.len() && best.len() == cols.len());
         let (a, b) = (split[0], split[split.len() - 1]);
         Factoriser {
             offsets,
             cols,
             base,
             work,
-            best: vec![0.0; len],
+            best,
             w: vec![0.0; n],
             wp: vec![0.0; (split.len() - 1) * a + b - a],
             perm,

@@ -15,7 +15,7 @@ mod ssor;
 pub use block_jacobi::{BlockJacobi, Overlap};
 pub use chebyshev::Chebyshev;
 pub use exact::Exact;
-pub use ic0::{Ic0, Ic0Options, Ic0Ordering, IcFill, PatternFit};
+pub use ic0::{Ic0, Ic0Options, Ic0Ordering, IcFill, PatternFit, RefactorBuffers};
 pub use ilu0::Ilu0;
 pub use jacobi::Jacobi;
 pub use kind::{build, PrecondKind, PrecondSettings};

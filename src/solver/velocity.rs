@@ -10,6 +10,7 @@ use crate::operator::{CachedWeights, Form, LinearOperator, Strategy};
 use crate::par::{for_each_row, Par};
 use crate::precond::{
     self, Exact, Ic0, PatternFit, PrecondKind, PrecondSettings, Preconditioner, RebuildPolicy,
+    RefactorBuffers,
 };
 
 /// What the Eq. (1) solve uses.
@@ -73,6 +74,10 @@ pub struct VelocitySolver {
     weights: Vec<f64>,
     check: Vec<f64>,
     pc: Option<Kept>,
+    /// The previous solve's cached weights, whose memory the next solve's are written into.
+    spare_weights: Vec<f64>,
+    /// The value buffers of a refactorisation on a kept pattern, reused the same way.
+    refactor_bufs: RefactorBuffers,
     /// How the last rebuild's matrix fitted the kept pattern, when it was refactorised on it.
     last_fit: Option<PatternFit>,
     built_for: usize,
@@ -119,6 +124,8 @@ impl VelocitySolver {
             weights: Vec::new(),
             check: Vec::new(),
             pc: None,
+            spare_weights: Vec::new(),
+            refactor_bufs: RefactorBuffers::default(),
             last_fit: None,
             built_for: 0,
             solves_since_build: 0,
@@ -207,12 +214,14 @@ impl VelocitySolver {
         // One evaluation of the weights serves both the cached-weights operator and the
         // matrix the preconditioner is built from.
         let needs_pmat = rebuild && self.cfg.precond != PrecondKind::None;
-        let weights = (needs_pmat || self.cfg.strategy == Strategy::CachedWeights)
-            .then(|| CachedWeights::new(config, form));
+        let weights = (needs_pmat || self.cfg.strategy == Strategy::CachedWeights).then(|| {
+            CachedWeights::new_reusing(config, form, std::mem::take(&mut self.spare_weights))
+        });
         if rebuild {
             let pc = match self.keep_pattern(form, n, weights.as_ref()) {
                 Some((old, w)) => {
-                    let (ic, fit) = old.refactor_from_weights(w)?;
+                    let (ic, fit) =
+                        old.refactor_from_weights_reusing(w, &mut self.refactor_bufs)?;
                     self.last_fit = Some(fit);
                     Kept::Ic(Box::new(ic))
                 }
@@ -242,13 +251,17 @@ impl VelocitySolver {
             setup = setup_start.elapsed().as_secs_f64();
         }
         self.prepare_rhs(config, v, ncols, form);
-        let op: Box<dyn LinearOperator + '_> = match weights {
-            Some(w) if self.cfg.strategy == Strategy::CachedWeights => Box::new(w),
-            _ => config.operator(self.cfg.strategy, form),
+        let other;
+        let op: &dyn LinearOperator = match &weights {
+            Some(w) if self.cfg.strategy == Strategy::CachedWeights => w,
+            _ => {
+                other = config.operator(self.cfg.strategy, form);
+                &*other
+            }
         };
         let pc = self.pc.as_ref().expect("built above").get();
         let sys = LinearSystem {
-            op: &*op,
+            op,
             b: &self.rhs,
             ncols,
             weights: (form == Form::Symmetric).then_some(&self.weights[..]),
@@ -307,6 +320,9 @@ impl VelocitySolver {
         }
         self.last_iters = iters;
         self.solves_since_build += 1;
+        if let Some(w) = weights {
+            self.spare_weights = w.into_values();
+        }
         result
     }
 
