@@ -19,8 +19,6 @@
 //! The problem is the bench's: a perturbed lattice sheared to T = 1, Morton order, the
 //! Gaussian at h = Δ in 2D, two columns (the velocity's), the symmetric form S.
 
-use std::time::Instant;
-
 use lmc_sph::operator::{CachedWeights, Form};
 use lmc_sph::prelude::*;
 use lmc_sph::problems::{arrange, shear_map, unit_box_particles, Arrangement};
@@ -160,16 +158,9 @@ impl Half {
     }
 }
 
-/// The fastest of `reps` runs of `f`, in milliseconds.
-fn best_ms(reps: usize, mut f: impl FnMut()) -> f64 {
-    (0..reps)
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min)
-        * 1e3
+/// The fastest of `reps` runs of `f` (at least, then more for up to 0.4 s), in milliseconds.
+fn best_ms(reps: usize, f: impl FnMut()) -> f64 {
+    lmc_sph::bench::stages::best_within(reps, 0.4, f).0 * 1e3
 }
 
 /// Largest |a - b| over the largest |a|.

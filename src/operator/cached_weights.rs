@@ -48,11 +48,17 @@ impl CachedWeights {
         mut values: Vec<f64>,
     ) -> Self {
         let list = config.neighbours();
-        // Every entry is written by the fill; fresh memory comes zeroed from the allocator.
-        if values.capacity() < list.nnz() {
-            values = vec![0.0; list.nnz()];
+        // Every entry is written by the fill. No buffer: zeroed memory from the allocator
+        // (its pages are zeroed when first touched); a buffer too small: one with 1/16 to
+        // spare, since the pair count drifts by a fraction of that per time step.
+        let nnz = list.nnz();
+        if values.capacity() == 0 {
+            values = vec![0.0; nnz];
         } else {
-            values.resize(list.nnz(), 0.0);
+            if values.capacity() < nnz {
+                values = Vec::with_capacity(nnz + nnz / 16);
+            }
+            values.resize(nnz, 0.0);
         }
         dispatch(
             config.kernel(),

@@ -348,6 +348,16 @@ impl Ic0 {
     /// sprs matrix (0.26 s of a 2D N = 10^6 step, docs/benchmarks.md). An error for the
     /// averaging form (A is not symmetric).
     pub fn from_weights(w: &CachedWeights, options: &Ic0Options) -> Result<Self> {
+        Self::from_weights_leaving(w, options, None)
+    }
+
+    /// [`Ic0::from_weights`], leaving the factorisation's two spare value buffers in `bufs`
+    /// if given, for the next [`Ic0::refactor_from_weights_reusing`] (the same factor).
+    pub(crate) fn from_weights_leaving(
+        w: &CachedWeights,
+        options: &Ic0Options,
+        bufs: Option<&mut RefactorBuffers>,
+    ) -> Result<Self> {
         check_symmetric(w)?;
         let ip = w.offsets();
         let mut f = Factoriser::from_rows(
@@ -360,6 +370,10 @@ impl Ic0 {
             options.par,
         )?;
         let found = f.search(options.shift_hint)?;
+        if let Some(bufs) = bufs {
+            bufs.base = std::mem::take(&mut f.base);
+            bufs.best = std::mem::take(&mut f.work);
+        }
         Ok(f.finish(found))
     }
 

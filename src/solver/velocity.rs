@@ -232,7 +232,11 @@ impl VelocitySolver {
                         // for bit), kept by its type for a later refactorisation.
                         (Some(fill), Some(w)) if form == Form::Symmetric => {
                             let opts = self.settings().ic_options(fill, self.par);
-                            Kept::Ic(Box::new(Ic0::from_weights(w, &opts)?))
+                            // Its spare buffers serve the next refactorisation, when one
+                            // may come.
+                            let keep = self.cfg.settings.ic_keep_pattern.is_some();
+                            let bufs = keep.then_some(&mut self.refactor_bufs);
+                            Kept::Ic(Box::new(Ic0::from_weights_leaving(w, &opts, bufs)?))
                         }
                         _ => {
                             let pmat = weights
