@@ -425,8 +425,9 @@ pub struct KeptResult {
 
 /// A mass-conserving step that keeps the previous step's *pattern* (elimination order,
 /// pattern and level-1 fill of its incomplete Cholesky) and factorises the new weights on it
-/// ([`Ic0::refactor_from_weights_reusing`], its buffers kept from run to run): configuration, weights, numeric factorisation and the
-/// warm-started solve, timed as one sequence, as many times as the fresh MC step.
+/// ([`Ic0::refactor_from_weights_reusing`], its buffers kept from run to run): configuration,
+/// weights, numeric factorisation and the warm-started solve, timed as one sequence, as many
+/// times as the fresh MC step.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RefactoredResult {
     /// Fraction of the new weights' lower entries outside the kept pattern (dropped).
