@@ -371,8 +371,7 @@ impl Ic0 {
         )?;
         let found = f.search(options.shift_hint)?;
         if let Some(bufs) = bufs {
-            bufs.base = std::mem::take(&mut f.base);
-            bufs.best = std::mem::take(&mut f.work);
+            f.leave_buffers(bufs);
         }
         Ok(f.finish(found))
     }
@@ -447,8 +446,7 @@ impl Ic0 {
             self.fill,
         );
         let found = f.search((hint > 0.0).then_some(hint))?;
-        bufs.base = std::mem::take(&mut f.base);
-        bufs.best = std::mem::take(&mut f.work);
+        f.leave_buffers(bufs);
         Ok((f.finish(found), fit))
     }
 
@@ -1044,6 +1042,13 @@ impl Factoriser {
             }
         }
         Ok(grid_shift(hi))
+    }
+
+    /// Hands the values' buffer and the spare attempt buffer (not the best one, which
+    /// becomes the factor) to `bufs`, for a later refactorisation to write into.
+    fn leave_buffers(&mut self, bufs: &mut RefactorBuffers) {
+        bufs.base = std::mem::take(&mut self.base);
+        bufs.best = std::mem::take(&mut self.work);
     }
 
     fn finish(self, shift: f64) -> Ic0 {
