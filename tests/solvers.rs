@@ -793,3 +793,141 @@ fn ic0_partitioned_is_independent_of_the_threads() {
         );
     }
 }
+
+/// An operator or preconditioner that records the column count of every application.
+struct Recording<T> {
+    inner: T,
+    ncols: std::sync::Mutex<Vec<usize>>,
+}
+
+impl<T> Recording<T> {
+    fn new(inner: T) -> Self {
+        Recording {
+            inner,
+            ncols: std::sync::Mutex::new(Vec::new()),
+        }
+    }
+    fn counts(&self) -> Vec<usize> {
+        self.ncols.lock().unwrap().clone()
+    }
+}
+
+impl<T: LinearOperator> LinearOperator for Recording<T> {
+    fn nrows(&self) -> usize {
+        self.inner.nrows()
+    }
+    fn apply(&self, x: &[f64], y: &mut [f64], ncols: usize) {
+        self.ncols.lock().unwrap().push(ncols);
+        self.inner.apply(x, y, ncols)
+    }
+}
+
+impl<T: lmc_sph::precond::Preconditioner> lmc_sph::precond::Preconditioner for Recording<T> {
+    fn apply(&self, r: &[f64], z: &mut [f64], ncols: usize) {
+        self.ncols.lock().unwrap().push(ncols);
+        self.inner.apply(r, z, ncols)
+    }
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+}
+
+/// CG skips the work of the columns that are done (b = 0 from the start, or converged
+/// earlier than the others): after the first residual, S and the preconditioner see only the
+/// active columns. Each column's answer is still bit for bit that of a solve of that column
+/// alone (every operator and preconditioner acts on each column by itself, and every
+/// reduction is per column), and the final residual is checked on all columns.
+#[test]
+fn cg_applies_only_the_active_columns() {
+    use lmc_sph::operator::CachedWeights;
+    use lmc_sph::precond::{Ic0, Ic0Options};
+    use lmc_sph::solver::{cg, LinearSystem, Workspace};
+    let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
+    let n = c.len();
+    let k = 3;
+    // Columns: the shear field's y component (smooth: converges first), zero, random.
+    let shear = shear_field(&c);
+    let rand = random_field(n, 1, 5);
+    let mut v = vec![0.0; n * k];
+    for i in 0..n {
+        v[i * k] = shear[2 * i + 1];
+        v[i * k + 2] = rand[i];
+    }
+    let mut b = vec![0.0; n * k];
+    c.symmetric_rhs(&v, k, &mut b);
+    let (m, rho) = (c.particles().masses(), c.density());
+    let w: Vec<f64> = (0..n).map(|i| 1.0 / (m[i] * rho[i])).collect();
+    let s = CachedWeights::new(&c, Form::Symmetric);
+    let ic = Ic0::from_weights(&s, &Ic0Options::default()).unwrap();
+    let opts = SolverOptions {
+        rtol: TOL,
+        max_iter: 500,
+        ..Default::default()
+    };
+    let op = Recording::new(&s);
+    let pc = Recording::new(&ic);
+    let sys = LinearSystem {
+        op: &op,
+        b: &b,
+        ncols: k,
+        weights: Some(&w),
+    };
+    let mut x = vec![1.0; n * k];
+    let mut ws = Workspace::new(Par::Rayon);
+    let stats = cg(&sys, &pc, &mut x, &opts, &mut ws, None).unwrap();
+    assert!(stats.true_residual <= TOL, "{}", stats.true_residual);
+    assert!(
+        (0..n).all(|i| x[i * k + 1] == 0.0),
+        "the b = 0 column is exactly zero"
+    );
+
+    // Each column alone, from the same start.
+    let mut alone_its = Vec::new();
+    for col in [0, 2] {
+        let bc: Vec<f64> = (0..n).map(|i| b[i * k + col]).collect();
+        let sys1 = LinearSystem {
+            op: &s,
+            b: &bc,
+            ncols: 1,
+            weights: Some(&w),
+        };
+        let mut x1 = vec![1.0; n];
+        let st = cg(
+            &sys1,
+            &ic,
+            &mut x1,
+            &opts,
+            &mut Workspace::new(Par::Rayon),
+            None,
+        )
+        .unwrap();
+        alone_its.push(st.iterations);
+        assert!(
+            (0..n).all(|i| x1[i].to_bits() == x[i * k + col].to_bits()),
+            "column {col}: the bits of its solve alone"
+        );
+    }
+    assert!(
+        alone_its[0] < alone_its[1],
+        "columns converge apart: {alone_its:?}"
+    );
+    assert_eq!(stats.iterations, alone_its[1]);
+
+    // Applications: the first residual and the final check on all columns; in between two
+    // columns, then one once the smooth column has converged.
+    let ops = op.counts();
+    assert_eq!(ops.len(), stats.operator_applications);
+    assert_eq!((ops[0], *ops.last().unwrap()), (k, k), "{ops:?}");
+    let inner = &ops[1..ops.len() - 1];
+    assert_eq!(inner.len(), stats.iterations, "{ops:?}");
+    assert!(inner[..alone_its[0]].iter().all(|&c| c == 2), "{ops:?}");
+    assert!(inner[alone_its[0]..].iter().all(|&c| c == 1), "{ops:?}");
+    let pcs = pc.counts();
+    assert_eq!(pcs.len(), stats.precond_applications);
+    assert!(pcs.iter().all(|&c| c == 1 || c == 2), "{pcs:?}");
+    assert_eq!(
+        pcs.iter().filter(|&&c| c == 2).count(),
+        alone_its[0],
+        "{pcs:?}"
+    );
+}

@@ -156,6 +156,28 @@ pub(crate) fn xpby(par: Par, x: &[f64], b: &[f64], y: &mut [f64], ncols: usize) 
     for_each(par, y, ncols, |i, c, v| *v = x[i] + b[c] * *v);
 }
 
+/// `out[i, t] = x[i, cols[t]]`: the columns `cols` of a block of `ncols` columns, packed
+/// into a block of `cols.len()` columns.
+pub(crate) fn gather_cols(par: Par, x: &[f64], ncols: usize, cols: &[usize], out: &mut [f64]) {
+    crate::par::for_each_row(par, out, cols.len(), |i, row| {
+        let src = &x[i * ncols..][..ncols];
+        for (o, &c) in row.iter_mut().zip(cols) {
+            *o = src[c];
+        }
+    });
+}
+
+/// `y[i, cols[t]] = packed[i, t]`, the other columns of y zero: [`gather_cols`] undone.
+pub(crate) fn scatter_cols(par: Par, packed: &[f64], cols: &[usize], y: &mut [f64], ncols: usize) {
+    let ka = cols.len();
+    crate::par::for_each_row(par, y, ncols, |i, row| {
+        row.fill(0.0);
+        for (&v, &c) in packed[i * ka..][..ka].iter().zip(cols) {
+            row[c] = v;
+        }
+    });
+}
+
 /// `y = x - y` (the residual b - A x once y holds A x).
 pub(crate) fn sub_from(par: Par, x: &[f64], y: &mut [f64], ncols: usize) {
     for_each(par, y, ncols, |i, _, v| *v = x[i] - *v);

@@ -28,6 +28,7 @@ pub fn cg(
         unreachable!()
     };
     let red = &mut ws.reducer;
+    let packed = &mut ws.packed;
     let mut rho = vec![0.0; k];
     let mut rho_new = vec![0.0; k];
     let mut alpha = vec![0.0; k];
@@ -47,7 +48,7 @@ pub fn cg(
             }
         }
         // (Re)start: z = M^-1 r, p = z.
-        t.precond(pc, r, z);
+        t.precond_active(pc, r, z, packed);
         red.dot(r, z, None, &mut rho);
         for c in 0..k {
             if t.active[c] && rho[c] <= 0.0 {
@@ -65,7 +66,7 @@ pub fn cg(
                 t.check_true(x, r, red);
                 return t.finish(StopReason::MaxIterations, x);
             }
-            t.apply(p, q);
+            t.apply_active(p, q, packed);
             red.dot(p, q, None, &mut pq);
             for c in 0..k {
                 if t.active[c] {
@@ -90,7 +91,7 @@ pub fn cg(
             if done {
                 break;
             }
-            t.precond(pc, r, z);
+            t.precond_active(pc, r, z, packed);
             red.dot(r, z, None, &mut rho_new);
             for c in 0..k {
                 if t.active[c] {

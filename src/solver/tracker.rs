@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use super::blas::{all_finite, sub_from, Reducer};
+use super::blas::{all_finite, gather_cols, scatter_cols, sub_from, Reducer};
 use super::monitor::{Control, Monitor, Progress};
 use super::{LinearSystem, SolveStats, SolverOptions, StopReason};
 use crate::error::{check_len, Error, Result};
@@ -25,6 +25,8 @@ pub(crate) struct Tracker<'s, 'm> {
     pub active: Vec<bool>,
     /// Scratch for per-column norms.
     pub tmp: Vec<f64>,
+    /// Scratch for the indices of the active columns.
+    cols: Vec<usize>,
     pub stats: SolveStats,
     start: Instant,
     monitor: Option<Monitor<'m>>,
@@ -90,6 +92,7 @@ impl<'s, 'm> Tracker<'s, 'm> {
             rel: vec![0.0; k],
             active,
             tmp: vec![0.0; k],
+            cols: Vec::with_capacity(k),
             stats: SolveStats {
                 solver: solver.to_string(),
                 precond: pc.name().to_string(),
@@ -113,6 +116,51 @@ impl<'s, 'm> Tracker<'s, 'm> {
     pub fn precond(&mut self, pc: &dyn Preconditioner, r: &[f64], z: &mut [f64]) {
         self.stats.precond_applications += 1;
         pc.apply(r, z, self.ncols);
+    }
+
+    /// y = Op x on the active columns only, the others of y zero (their values are not
+    /// used: their coefficients are zero), counted. Once some columns have converged, their
+    /// work is skipped: the active columns are packed into `packed` (the workspace's two
+    /// blocks of N x (ncols - 1)), applied, and unpacked. Every operator and preconditioner
+    /// acts on each column alone, so the active columns get what a full application gives.
+    pub fn apply_active(&mut self, x: &[f64], y: &mut [f64], packed: &mut [Vec<f64>; 2]) {
+        self.stats.operator_applications += 1;
+        let op = self.sys.op;
+        self.on_active(x, y, packed, |xa, ya, ka| op.apply(xa, ya, ka));
+    }
+
+    /// z = M^-1 r on the active columns only, as [`Tracker::apply_active`], counted.
+    pub fn precond_active(
+        &mut self,
+        pc: &dyn Preconditioner,
+        r: &[f64],
+        z: &mut [f64],
+        packed: &mut [Vec<f64>; 2],
+    ) {
+        self.stats.precond_applications += 1;
+        self.on_active(r, z, packed, |ra, za, ka| pc.apply(ra, za, ka));
+    }
+
+    fn on_active(
+        &mut self,
+        x: &[f64],
+        y: &mut [f64],
+        packed: &mut [Vec<f64>; 2],
+        f: impl FnOnce(&[f64], &mut [f64], usize),
+    ) {
+        let k = self.ncols;
+        self.cols.clear();
+        self.cols.extend((0..k).filter(|&c| self.active[c]));
+        let ka = self.cols.len();
+        let len = x.len() / k * ka;
+        if ka == k || ka == 0 || packed[0].len() < len {
+            return f(x, y, k);
+        }
+        let [xa, ya] = packed;
+        let (xa, ya) = (&mut xa[..len], &mut ya[..len]);
+        gather_cols(self.par, x, k, &self.cols, xa);
+        f(xa, ya, ka);
+        scatter_cols(self.par, ya, &self.cols, y, k);
     }
 
     /// r = b - Op x, counted.

@@ -12,6 +12,10 @@ pub struct Workspace {
     pub(crate) ncols: usize,
     pub(crate) blocks: Vec<Vec<f64>>,
     pub(crate) basis: Vec<Vec<f64>>,
+    /// Two blocks of N x (ncols - 1) (empty for one column): the columns still iterating,
+    /// packed, and the operator's or preconditioner's result on them (CG applies both to
+    /// those columns only, once some have converged).
+    pub(crate) packed: [Vec<f64>; 2],
     pub(crate) reducer: Reducer,
     pub(crate) par: Par,
 }
@@ -24,6 +28,7 @@ impl Workspace {
             ncols: 0,
             blocks: Vec::new(),
             basis: Vec::new(),
+            packed: [Vec::new(), Vec::new()],
             reducer: Reducer::new(0, 1, par),
             par,
         }
@@ -36,6 +41,8 @@ impl Workspace {
             self.blocks.clear();
             self.basis.clear();
             self.reducer = Reducer::new(n, ncols, self.par);
+            let packed = n * ncols.saturating_sub(1);
+            self.packed = [vec![0.0; packed], vec![0.0; packed]];
             self.n = n;
             self.ncols = ncols;
         }
@@ -49,6 +56,7 @@ impl Workspace {
 
     /// Bytes held.
     pub fn memory_bytes(&self) -> usize {
-        (self.blocks.len() + self.basis.len()) * self.n * self.ncols * 8
+        let packed = self.packed.iter().map(Vec::len).sum::<usize>();
+        ((self.blocks.len() + self.basis.len()) * self.n * self.ncols + packed) * 8
     }
 }
