@@ -8,12 +8,14 @@
 //! ```text
 //! cargo run --release --example step_allocations               # 2D, N = 1e5, 6 steps
 //! cargo run --release --example step_allocations -- 1000000 4  # N, steps
+//! cargo run --release --example step_allocations -- 100000 6 fresh  # configurations anew
 //! ```
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 use std::time::Instant;
 
+use lmc_sph::configuration::ConfigurationBuffers;
 use lmc_sph::precond::{PrecondKind, PrecondSettings, RebuildPolicy};
 use lmc_sph::prelude::*;
 use lmc_sph::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
@@ -58,6 +60,8 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let n: usize = args.next().map_or(Ok(100_000), |a| a.parse())?;
     let steps: usize = args.next().map_or(Ok(6), |a| a.parse())?;
+    // `fresh`: every configuration built anew (the behaviour before the reuse).
+    let reuse = args.next().as_deref() != Some("fresh");
     let domain = Domain::<2>::periodic_unit();
     let mut pos = arrange::<2>(Arrangement::Perturbed, n, 1)?;
     shear_map(&mut pos, 1.0)?;
@@ -95,10 +99,19 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
             s * 1e3
         );
     };
+    // The configuration's memory and particles, handed back at the end of each step.
+    let mut bufs = ConfigurationBuffers::default();
+    let mut spare: Option<Particles<2>> = None;
     for k in 0..steps {
         let (config, c, b, s) = counted(|| {
-            let particles = unit_box_particles(pos.clone(), 1.0)?;
-            Configuration::new(particles, domain, kernel, Par::Rayon)
+            let particles = match spare.take() {
+                Some(mut p) if reuse => {
+                    p.copy_positions_from(&pos)?;
+                    p
+                }
+                _ => unit_box_particles(pos.clone(), 1.0)?,
+            };
+            Configuration::new_reusing(particles, domain, kernel, Par::Rayon, &mut bufs)
         });
         let config = config?;
         row(k, "configuration", c, b, s);
@@ -132,6 +145,9 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
         });
         r?;
         row(k, "move", c, b, s);
+        if reuse {
+            spare = Some(config.into_buffers(&mut bufs));
+        }
     }
     Ok(())
 }

@@ -6,13 +6,25 @@
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
 use crate::kernel::Kernel;
-use crate::neighbours::{CellList, KdTreeSearch, NeighbourList};
+use crate::neighbours::{CellList, KdTreeSearch, ListBuffers, NeighbourList};
 use crate::operator::pair::{dispatch, PairFactors, Shape, Visit};
 use crate::operator::{
     assemble, CachedNeighbours, CachedWeights, Form, LinearOperator, OnTheFly, Strategy,
 };
 use crate::par::{for_each_block, for_each_row, Par};
 use crate::particles::Particles;
+
+/// The memory of a [`Configuration`] kept for the next one of a time loop
+/// ([`Configuration::into_buffers`], [`Configuration::new_reusing`]): the cell grid's and
+/// the neighbour lists' arrays (with the scratch of their build), the kernel factors' and
+/// the density's. Empty at first.
+#[derive(Debug, Default)]
+pub struct ConfigurationBuffers {
+    cells: (Vec<u32>, Vec<u32>),
+    lists: ListBuffers,
+    factors: (Vec<f64>, Vec<f64>),
+    density: Vec<f64>,
+}
 
 /// Particles, box, kernel, neighbour search, neighbour lists and density of one configuration.
 ///
@@ -45,10 +57,32 @@ impl<const D: usize> Configuration<D> {
     /// Errors: a kernel of another dimension, more than (2^31 - 1) / D particles, a support (kappa * h_max) too large for a periodic
     /// axis, a particle that cannot be wrapped, a tree that cannot be built.
     pub fn new(
+        particles: Particles<D>,
+        domain: Domain<D>,
+        kernel: Kernel,
+        par: Par,
+    ) -> Result<Self> {
+        Self::new_reusing(
+            particles,
+            domain,
+            kernel,
+            par,
+            &mut ConfigurationBuffers::default(),
+        )
+    }
+
+    /// [`Configuration::new`] into the memory that an earlier configuration left in `bufs`
+    /// ([`Configuration::into_buffers`]): the cell grid's, the neighbour lists', the kernel
+    /// factors' and the density's arrays. A time loop that hands each configuration back
+    /// asks the allocator only for the kd-tree (kiddo builds it anew) and for what grows. The
+    /// same configuration, bit for bit, whatever the buffers held; on error `bufs` may be
+    /// left emptier, never wrong.
+    pub fn new_reusing(
         mut particles: Particles<D>,
         domain: Domain<D>,
         kernel: Kernel,
         par: Par,
+        bufs: &mut ConfigurationBuffers,
     ) -> Result<Self> {
         if kernel.dim() != D {
             return Err(Error::invalid(
@@ -77,39 +111,67 @@ impl<const D: usize> Configuration<D> {
         // support radius; the same lists, as both only propose candidates); the tree stays
         // for on-the-fly queries.
         let radius = kernel.support_over_h() * particles.h_max();
-        let cells = CellList::new(particles.positions(), &domain, radius)?;
-        let neighbours = NeighbourList::build(&cells, &particles, &domain, &kernel, par);
-        let factors = PairFactors::new(&kernel, particles.h(), particles.has_uniform_h());
+        let storage = std::mem::take(&mut bufs.cells);
+        let cells = CellList::new_reusing(particles.positions(), &domain, radius, storage)?;
+        let neighbours = NeighbourList::build_reusing(
+            &cells,
+            &particles,
+            &domain,
+            &kernel,
+            par,
+            &mut bufs.lists,
+        );
+        bufs.cells = cells.into_storage();
+        let factors = PairFactors::new_reusing(
+            &kernel,
+            particles.h(),
+            particles.has_uniform_h(),
+            std::mem::take(&mut bufs.factors),
+        );
         let mut config = Configuration {
             particles,
             domain,
             kernel,
             search,
             neighbours,
-            density: Vec::new(),
+            density: std::mem::take(&mut bufs.density),
             factors,
             par,
         };
-        config.density = config.compute_density();
+        let mut rho = std::mem::take(&mut config.density);
+        config.density_into(crate::simd::wide(), &mut rho);
+        config.density = rho;
         Ok(config)
     }
 
-    fn compute_density(&self) -> Vec<f64> {
-        self.compute_density_on(crate::simd::wide())
+    /// Takes the configuration apart: its particles are returned (to be moved and passed to
+    /// [`Configuration::new_reusing`] again), the rest of its memory goes to `bufs`. Lists
+    /// still shared with cached weights built on them stay with those.
+    pub fn into_buffers(self, bufs: &mut ConfigurationBuffers) -> Particles<D> {
+        self.neighbours.into_buffers(&mut bufs.lists);
+        bufs.factors = self.factors.into_storage();
+        bufs.density = self.density;
+        self.particles
     }
 
     /// The densities, with the AVX2 build allowed or not.
     pub(crate) fn compute_density_on(&self, wide: bool) -> Vec<f64> {
-        let mut rho = vec![0.0; self.len()];
+        let mut rho = Vec::new();
+        self.density_into(wide, &mut rho);
+        rho
+    }
+
+    /// The densities into `rho` (resized to N).
+    fn density_into(&self, wide: bool, rho: &mut Vec<f64>) {
+        rho.resize(self.len(), 0.0);
         dispatch(
             &self.kernel,
             Density {
                 config: self,
-                rho: &mut rho,
+                rho,
                 wide,
             },
         );
-        rho
     }
 
     /// The per-particle kernel factors of the pair weights.

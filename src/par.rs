@@ -55,15 +55,17 @@ where
     });
 }
 
-/// The slices of `parts` (`total` entries in all) concatenated; copied in parallel for
-/// [`Par::Rayon`].
-pub(crate) fn concat<'a, T: Copy + Default + Send + Sync + 'a>(
+/// The slices of `parts` (`total` entries in all) concatenated into `out` (resized to
+/// `total`; its memory reused); copied in parallel for [`Par::Rayon`].
+pub(crate) fn concat_into<'a, T: Copy + Default + Send + Sync + 'a>(
     par: Par,
     parts: impl Iterator<Item = &'a [T]>,
     total: usize,
-) -> Vec<T> {
-    let mut out = vec![T::default(); total];
-    let mut pairs = Vec::new();
+    out: &mut Vec<T>,
+) {
+    // Every entry is overwritten below: only a grown part is written twice.
+    out.resize(total, T::default());
+    let mut pairs: Vec<(&mut [T], &[T])> = Vec::new();
     let mut rest = &mut out[..];
     for src in parts {
         let (dst, tail) = rest.split_at_mut(src.len());
@@ -76,5 +78,16 @@ pub(crate) fn concat<'a, T: Copy + Default + Send + Sync + 'a>(
             .into_par_iter()
             .for_each(|(d, s)| d.copy_from_slice(s)),
     }
+}
+
+/// The slices of `parts` (`total` entries in all) concatenated into a new vector.
+pub(crate) fn concat<'a, T: Copy + Default + Send + Sync + 'a>(
+    par: Par,
+    parts: impl Iterator<Item = &'a [T]>,
+    total: usize,
+) -> Vec<T> {
+    // Zeroed pages from the allocator, not a pass writing zeros.
+    let mut out = vec![T::default(); total];
+    concat_into(par, parts, total, &mut out);
     out
 }

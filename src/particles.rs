@@ -98,6 +98,16 @@ impl<const D: usize> Particles<D> {
         Ok(())
     }
 
+    /// Overwrites the positions with `positions` in place (validated first, so an error
+    /// changes nothing; the count must not change): what a time loop does with the particles
+    /// that [`crate::configuration::Configuration::into_buffers`] gave back.
+    pub fn copy_positions_from(&mut self, positions: &[[f64; D]]) -> Result<()> {
+        check_len("positions", self.len(), positions.len())?;
+        check_positions(positions)?;
+        self.positions.copy_from_slice(positions);
+        Ok(())
+    }
+
     /// Mutable access for code that keeps positions valid itself (wrapping into the box).
     pub(crate) fn positions_mut(&mut self) -> &mut [[f64; D]] {
         &mut self.positions

@@ -12,7 +12,7 @@ use std::fmt;
 use std::str::FromStr;
 use std::sync::Arc;
 
-use crate::configuration::Configuration;
+use crate::configuration::{Configuration, ConfigurationBuffers};
 use crate::diagnostics::SolveRecord;
 use crate::error::{check_len, Error, Result};
 use crate::geometry::Domain;
@@ -134,6 +134,10 @@ pub struct Scheme<const D: usize> {
     fluid: Vec<f64>,
     grad: Vec<f64>,
     records: Vec<SolveRecord>,
+    /// A handed-back configuration's memory and particles ([`Scheme::recycle`]), for the
+    /// next evaluation to build into.
+    spare: ConfigurationBuffers,
+    spare_particles: Option<Particles<D>>,
 }
 
 impl<const D: usize> fmt::Debug for Scheme<D> {
@@ -179,6 +183,8 @@ impl<const D: usize> Scheme<D> {
             fluid: vec![0.0; n * D],
             grad: vec![0.0; n * D * D],
             records: Vec::new(),
+            spare: ConfigurationBuffers::default(),
+            spare_particles: None,
         })
     }
 
@@ -230,6 +236,36 @@ impl<const D: usize> Scheme<D> {
         Configuration::new(particles, self.domain, self.kernel, self.par)
     }
 
+    /// Hands a configuration that [`Scheme::evaluate`] returned back to the scheme: the next
+    /// evaluation builds into its memory ([`Configuration::new_reusing`]), so a time loop
+    /// whose configurations are all handed back asks the allocator for little more than
+    /// kiddo's tree. [`System::rates`] does it itself. A configuration of other particles
+    /// (masses or smoothing lengths not this scheme's) lends its lists' memory only.
+    pub fn recycle(&mut self, config: Configuration<D>) {
+        let particles = config.into_buffers(&mut self.spare);
+        let ours = particles.masses() == &self.masses[..] && particles.h() == &self.h[..];
+        self.spare_particles = ours.then_some(particles);
+    }
+
+    /// [`Scheme::configuration`], into the memory of the last configuration handed back.
+    fn configuration_reusing(&mut self, x: &[f64]) -> Result<Configuration<D>> {
+        let Some(mut particles) = self.spare_particles.take() else {
+            return self.configuration(x);
+        };
+        check_len("positions", self.masses.len() * D, x.len())?;
+        crate::error::check_finite("positions", x)?;
+        for (p, c) in particles.positions_mut().iter_mut().zip(x.chunks_exact(D)) {
+            p.copy_from_slice(c);
+        }
+        Configuration::new_reusing(
+            particles,
+            self.domain,
+            self.kernel,
+            self.par,
+            &mut self.spare,
+        )
+    }
+
     /// The smoothing lengths.
     pub fn smoothing_lengths(&self) -> &[f64] {
         &self.h
@@ -260,7 +296,7 @@ impl<const D: usize> Scheme<D> {
         v: &[f64],
         record: bool,
     ) -> Result<Configuration<D>> {
-        let config = self.configuration(x)?;
+        let config = self.configuration_reusing(x)?;
         check_len("fluid velocities", self.fluid.len(), v.len())?;
         match self.cfg.velocity {
             VelocityMode::Prescribed => {
@@ -323,6 +359,7 @@ impl<const D: usize> System for Scheme<D> {
                 }
             }
         }
+        self.recycle(config);
         Ok(())
     }
 

@@ -592,3 +592,90 @@ fn bad_particle_input_is_an_error_value() {
         Err(Error::UnknownName { .. })
     ));
 }
+
+/// Everything a configuration holds that a reuse could get wrong, as bits.
+fn config_bits<const D: usize>(c: &Configuration<D>) -> (Vec<u64>, Vec<usize>, Vec<u32>, Vec<u64>) {
+    let pos = c
+        .particles()
+        .positions()
+        .iter()
+        .flatten()
+        .map(|v| v.to_bits())
+        .collect();
+    let rho = c.density().iter().map(|v| v.to_bits()).collect();
+    let l = c.neighbours();
+    (pos, l.offsets().to_vec(), l.indices().to_vec(), rho)
+}
+
+/// A configuration built into an earlier one's memory (`Configuration::new_reusing` after
+/// `into_buffers`) is the configuration built anew, bit for bit: for more and for fewer
+/// particles than the buffers held, another kernel and varying h, lists still shared with
+/// cached weights (so not handed back), 2D and 3D; and the S it gives has the same bits.
+#[test]
+fn configuration_built_into_old_memory_equals_a_new_one() {
+    use lmc_sph::configuration::ConfigurationBuffers;
+    use lmc_sph::operator::CachedWeights;
+    fn case<const D: usize>(n: usize, h_factor: f64, jitter: f64, seed: u64) -> Particles<D> {
+        let mut pos = arrange::<D>(Arrangement::Perturbed, n, seed).unwrap();
+        Domain::<D>::periodic_unit().wrap_all(&mut pos).unwrap();
+        let p = unit_box_particles(pos, h_factor).unwrap();
+        let mut rng = Rng::new(seed);
+        let h: Vec<f64> = p
+            .h()
+            .iter()
+            .map(|&h| h * (1.0 + jitter * rng.uniform_in(0.0, 1.0)))
+            .collect();
+        Particles::new(p.positions().to_vec(), p.masses().to_vec(), h).unwrap()
+    }
+    fn check<const D: usize>(cases: &[(usize, KernelKind, f64, f64)]) {
+        let domain = Domain::<D>::periodic_unit();
+        let mut bufs = ConfigurationBuffers::default();
+        let mut held: Option<CachedWeights> = None;
+        for (k, &(n, kind, hf, jitter)) in cases.iter().enumerate() {
+            let p = case::<D>(n, hf, jitter, k as u64 + 3);
+            let kernel = Kernel::new(kind, D).unwrap();
+            let fresh = Configuration::new(p.clone(), domain, kernel, Par::Rayon).unwrap();
+            let reused =
+                Configuration::new_reusing(p, domain, kernel, Par::Rayon, &mut bufs).unwrap();
+            assert_eq!(config_bits(&reused), config_bits(&fresh), "{D}D case {k}");
+            let (a, b) = (
+                CachedWeights::new(&reused, Form::Symmetric),
+                CachedWeights::new(&fresh, Form::Symmetric),
+            );
+            let bits =
+                |w: &CachedWeights| w.values().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b), "{D}D case {k}: S");
+            // Every other case keeps weights on the lists alive while handing them back.
+            held = (k % 2 == 0).then_some(a);
+            let back = reused.into_buffers(&mut bufs);
+            assert_eq!(back.len(), n);
+        }
+        drop(held);
+    }
+    let g = KernelKind::Gaussian;
+    let w = KernelKind::WendlandC4;
+    check::<2>(&[
+        (900, g, 1.0, 0.0),
+        (1600, w, 1.2, 0.0),
+        (400, g, 1.0, 0.3),
+        (1600, w, 1.2, 0.2),
+        (900, g, 1.0, 0.0),
+    ]);
+    check::<3>(&[(512, w, 1.2, 0.0), (1000, g, 1.0, 0.0), (343, w, 1.2, 0.2)]);
+}
+
+/// `Particles::copy_positions_from` validates before it writes: a NaN or a wrong count is an
+/// error that leaves the positions as they were.
+#[test]
+fn copying_positions_in_checks_first() {
+    let mut p = Particles::<2>::uniform(vec![[0.1, 0.2], [0.4, 0.4]], 0.5, 0.1).unwrap();
+    let before = p.clone();
+    assert!(matches!(
+        p.copy_positions_from(&[[0.3, 0.3], [f64::NAN, 0.1]]),
+        Err(Error::NonFinite { index: 1, .. })
+    ));
+    assert!(p.copy_positions_from(&[[0.3, 0.3]]).is_err());
+    assert_eq!(p, before);
+    p.copy_positions_from(&[[0.3, 0.3], [0.5, 0.6]]).unwrap();
+    assert_eq!(p.positions(), &[[0.3, 0.3], [0.5, 0.6]]);
+}

@@ -416,8 +416,10 @@ impl Report {
             s,
             "{repeats}`tree`, `lists`, `density`: the configuration's stages timed on their own \
              (`lists` = cell grid + rows, as the configuration builds them; the kd-tree \
-             serves on-the-fly queries); `std step`: `Configuration::new` (tree + lists + \
-             density) as a whole; \
+             serves on-the-fly queries); `std step`: the configuration (tree + lists + \
+             density) as a whole, built as every configuration of a step below is, into the \
+             previous one's memory as in a time loop (`Configuration::new_reusing`: only \
+             kiddo's tree is allocated anew; before 2026-12-18, `Configuration::new`); \
              `weights`: S stored as CSR (in the MC step, into the previous run's buffer: \
              `CachedWeights::new_reusing`, as `VelocitySolver` does in a time loop); `pc setup`: factorisation from the weights \
              in place (the shift search from the previous step's shift of the same kind, as in \

@@ -18,7 +18,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::configuration::Configuration;
+use crate::configuration::{Configuration, ConfigurationBuffers};
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, KernelKind};
@@ -494,6 +494,12 @@ pub fn measure_step<const D: usize>(
     let domain = Domain::<D>::periodic_unit();
     let kernel = Kernel::new(case.kernel, D)?;
     let particles: Particles<D> = unit_box_particles(prep.positions.clone(), case.h_factor)?;
+    // Every configuration below is built into the memory of the one before, as in a time
+    // loop (`Configuration::new_reusing`); one untimed build first fills the buffers.
+    let mut cbufs = ConfigurationBuffers::default();
+    let warm =
+        Configuration::new_reusing(particles.clone(), domain, kernel, Par::Rayon, &mut cbufs)?;
+    drop(warm.into_buffers(&mut cbufs));
 
     let (tree_seconds, _) = try_best_within(reps, budget, || {
         KdTreeSearch::new(&prep.positions, &domain).map(|t| drop(std::hint::black_box(t)))
@@ -522,6 +528,7 @@ pub fn measure_step<const D: usize>(
         reps,
         budget,
         ws,
+        &mut cbufs,
         || (),
         |(), config, s| Ok((build_pc(config, s, kind, hint)?, ())),
     )?;
@@ -529,19 +536,24 @@ pub fn measure_step<const D: usize>(
     let (stats, true_residual) = (fresh.stats, fresh.true_residual);
     // The standard step exactly as many times as the MC step (a best of more runs would be
     // lower by luck alone, and bias the ratio).
-    let (standard_step_seconds, _) = try_best_within(runs, 0.0, || {
-        Configuration::new(particles.clone(), domain, kernel, Par::Rayon)
-            .map(|c| drop(std::hint::black_box(c)))
-    })?;
+    let mut standard_step_seconds = f64::INFINITY;
+    for _ in 0..runs {
+        let p = particles.clone();
+        let t = Instant::now();
+        let c = Configuration::new_reusing(p, domain, kernel, Par::Rayon, &mut cbufs)?;
+        standard_step_seconds = standard_step_seconds.min(t.elapsed().as_secs_f64());
+        drop(c.into_buffers(&mut cbufs));
+    }
     // Timed after the fresh step (whose configuration and weights are dropped first, so
     // that both see the same memory), on the same particles.
     let (kept, config, s) = if kind == prep.kept_kind() && (D == 2 || case.n <= KEPT_3D_MAX_N) {
-        drop(s);
-        drop(config);
+        let spare = s.into_values();
+        drop(config.into_buffers(&mut cbufs));
         let mut x = prep.xdot_prev.clone();
+        let p = particles.clone();
         let start = Instant::now();
-        let config = Configuration::new(particles.clone(), domain, kernel, Par::Rayon)?;
-        let s = CachedWeights::new(&config, Form::Symmetric);
+        let config = Configuration::new_reusing(p, domain, kernel, Par::Rayon, &mut cbufs)?;
+        let s = CachedWeights::new_reusing(&config, Form::Symmetric, spare);
         let t = Instant::now();
         let out = solve(&config, &s, &*prep.kept, &prep.v, &mut x, ws, KEPT_MAX_ITER);
         let solve_seconds = t.elapsed().as_secs_f64();
@@ -570,7 +582,7 @@ pub fn measure_step<const D: usize>(
     // consumes its own copy of the previous factor (made untimed: a time loop owns it).
     let refactored = if kind == prep.kept_kind() && (D == 2 || case.n <= KEPT_3D_MAX_N) {
         drop(s);
-        drop(config);
+        drop(config.into_buffers(&mut cbufs));
         // The factorisation's buffers outlive the runs, as a time loop keeps them.
         let mut bufs = RefactorBuffers::default();
         let (run, _, config, s) = timed_steps(
@@ -580,6 +592,7 @@ pub fn measure_step<const D: usize>(
             runs,
             0.0,
             ws,
+            &mut cbufs,
             || (*prep.kept).clone(),
             |prev, _, s| {
                 let (pc, fit) = prev.refactor_from_weights_reusing(s, &mut bufs)?;
@@ -655,6 +668,7 @@ fn timed_steps<const D: usize, P, T>(
     min_runs: usize,
     budget: f64,
     ws: &mut Workspace,
+    cbufs: &mut ConfigurationBuffers,
     mut untimed: impl FnMut() -> P,
     mut pc: impl FnMut(P, &Configuration<D>, &CachedWeights) -> Result<(Box<dyn Preconditioner>, T)>,
 ) -> Result<(StepRun<T>, usize, Configuration<D>, CachedWeights)> {
@@ -662,14 +676,17 @@ fn timed_steps<const D: usize, P, T>(
     let mut fastest: Option<StepRun<T>> = None;
     let mut last: Option<(Configuration<D>, CachedWeights)> = None;
     let (_, runs) = try_best_within(min_runs, budget, || {
+        // The previous run's memory, handed back as a time loop hands back its last step's.
         let spare = last.take().map_or_else(Vec::new, |(c, s)| {
-            drop(c);
-            s.into_values()
+            let values = s.into_values();
+            drop(c.into_buffers(cbufs));
+            values
         });
         let input = untimed();
         let mut x = prep.xdot_prev.clone();
+        let p = particles.clone();
         let start = Instant::now();
-        let config = Configuration::new(particles.clone(), domain, kernel, Par::Rayon)?;
+        let config = Configuration::new_reusing(p, domain, kernel, Par::Rayon, cbufs)?;
         let t = Instant::now();
         let s = CachedWeights::new_reusing(&config, Form::Symmetric, spare);
         let weights = t.elapsed().as_secs_f64();

@@ -43,6 +43,16 @@ impl<const D: usize> CellList<D> {
     /// Bins `positions` (inside `[0, L)` on periodic axes, finite elsewhere) into cells at
     /// least `radius` wide.
     pub fn new(positions: &[[f64; D]], domain: &Domain<D>, radius: f64) -> Result<Self> {
+        Self::new_reusing(positions, domain, radius, Default::default())
+    }
+
+    /// [`CellList::new`] into the arrays of an earlier grid ([`CellList::into_storage`]).
+    pub(crate) fn new_reusing(
+        positions: &[[f64; D]],
+        domain: &Domain<D>,
+        radius: f64,
+        (mut starts, mut items): (Vec<u32>, Vec<u32>),
+    ) -> Result<Self> {
         if !(radius > 0.0 && radius.is_finite()) {
             return Err(Error::invalid(
                 "radius",
@@ -121,24 +131,34 @@ impl<const D: usize> CellList<D> {
             items: Vec::new(),
         };
         // Counting sort by cell: stable, so each cell lists its particles in index order.
+        // `starts[c]` serves as cell c's cursor while placing, which leaves it at the start of
+        // cell c + 1; one shift restores it (no other array of N or of the cells).
         let ncells: usize = dims.iter().product();
-        let cell_of: Vec<u32> = positions.iter().map(|p| grid.cell_of(p) as u32).collect();
-        let mut starts = vec![0u32; ncells + 1];
-        for &c in &cell_of {
-            starts[c as usize + 1] += 1;
+        starts.clear();
+        starts.resize(ncells + 1, 0);
+        for p in positions {
+            starts[grid.cell_of(p) + 1] += 1;
         }
         for c in 0..ncells {
             starts[c + 1] += starts[c];
         }
-        let mut next = starts.clone();
-        let mut items = vec![0u32; positions.len()];
-        for (i, &c) in cell_of.iter().enumerate() {
-            items[next[c as usize] as usize] = i as u32;
-            next[c as usize] += 1;
+        items.clear();
+        items.resize(positions.len(), 0);
+        for (i, p) in positions.iter().enumerate() {
+            let c = grid.cell_of(p);
+            items[starts[c] as usize] = i as u32;
+            starts[c] += 1;
         }
+        starts.copy_within(0..ncells, 1);
+        starts[0] = 0;
         grid.starts = starts;
         grid.items = items;
         Ok(grid)
+    }
+
+    /// The grid's two arrays, for [`CellList::new_reusing`].
+    pub(crate) fn into_storage(self) -> (Vec<u32>, Vec<u32>) {
+        (self.starts, self.items)
     }
 
     /// The cell coordinate of `x` on axis `k`, not wrapped or clamped.

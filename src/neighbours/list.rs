@@ -18,6 +18,23 @@ pub struct NeighbourList {
     indices: Arc<Vec<u32>>,
 }
 
+/// The memory of a [`NeighbourList`] and of its build, kept between two builds.
+#[derive(Debug, Default)]
+pub(crate) struct ListBuffers {
+    chunks: Vec<ChunkBuffers>,
+    offsets: Vec<usize>,
+    indices: Vec<u32>,
+}
+
+/// One chunk of rows: its counts and indices, and the scratch of its candidates.
+#[derive(Debug, Default)]
+struct ChunkBuffers {
+    counts: Vec<usize>,
+    idx: Vec<u32>,
+    cand: Vec<u32>,
+    d2: Vec<f64>,
+}
+
 impl NeighbourList {
     /// Builds the lists of every particle through `search`, keeping the pairs for which
     /// [`interacts`] holds under `kernel`'s support.
@@ -28,34 +45,72 @@ impl NeighbourList {
         kernel: &Kernel,
         par: Par,
     ) -> Self {
+        Self::build_reusing(
+            search,
+            particles,
+            domain,
+            kernel,
+            par,
+            &mut ListBuffers::default(),
+        )
+    }
+
+    /// [`NeighbourList::build`] into the memory of `bufs` (left there by
+    /// [`NeighbourList::into_buffers`]): a time loop that hands its lists back asks the
+    /// allocator for nothing once the buffers are large enough. The same lists, whatever
+    /// the buffers held.
+    pub(crate) fn build_reusing<const D: usize>(
+        search: &dyn NeighbourSearch<D>,
+        particles: &Particles<D>,
+        domain: &Domain<D>,
+        kernel: &Kernel,
+        par: Par,
+        bufs: &mut ListBuffers,
+    ) -> Self {
         let n = particles.len();
         let kappa = kernel.support_over_h();
         let radius = kappa * particles.h_max();
         let wide = crate::simd::wide();
-        let rows = |lo: usize, hi: usize| {
-            build_rows::<D>(wide, search, particles, domain, kappa, radius, lo, hi)
+        // Fixed chunks of rows (the same for any thread count), each with its own buffers.
+        let chunks = n.div_ceil(ROW_CHUNK);
+        bufs.chunks.resize_with(chunks, ChunkBuffers::default);
+        let rows = |(c, buf): (usize, &mut ChunkBuffers)| {
+            let (lo, hi) = (c * ROW_CHUNK, ((c + 1) * ROW_CHUNK).min(n));
+            build_rows::<D>(wide, search, particles, domain, kappa, radius, lo, hi, buf)
         };
-        let chunks: Vec<(usize, usize)> = (0..n)
-            .step_by(ROW_CHUNK)
-            .map(|lo| (lo, (lo + ROW_CHUNK).min(n)))
-            .collect();
-        let parts: Vec<(Vec<usize>, Vec<u32>)> = match par {
-            Par::Seq => chunks.iter().map(|&(lo, hi)| rows(lo, hi)).collect(),
-            Par::Rayon => chunks.par_iter().map(|&(lo, hi)| rows(lo, hi)).collect(),
-        };
-        let total = parts.iter().map(|p| p.1.len()).sum();
-        let mut offsets = Vec::with_capacity(n + 1);
+        let parts = &mut bufs.chunks[..chunks];
+        match par {
+            Par::Seq => parts.iter_mut().enumerate().for_each(rows),
+            Par::Rayon => parts.par_iter_mut().enumerate().for_each(rows),
+        }
+        let parts = &bufs.chunks[..chunks];
+        let total = parts.iter().map(|p| p.idx.len()).sum();
+        let mut offsets = std::mem::take(&mut bufs.offsets);
+        offsets.clear();
+        offsets.reserve(n + 1);
         offsets.push(0);
-        for (counts, _) in &parts {
-            for c in counts {
+        for p in parts {
+            for c in &p.counts {
                 offsets.push(offsets.last().unwrap() + c);
             }
         }
-        // Joined in parallel: the page faults of the fresh array are shared by the threads.
-        let indices = crate::par::concat(par, parts.iter().map(|p| &p.1[..]), total);
+        // Joined in parallel: the page faults of a fresh array are shared by the threads.
+        let mut indices = std::mem::take(&mut bufs.indices);
+        crate::par::concat_into(par, parts.iter().map(|p| &p.idx[..]), total, &mut indices);
         NeighbourList {
             offsets: Arc::new(offsets),
             indices: Arc::new(indices),
+        }
+    }
+
+    /// Hands the lists' arrays to `bufs` for a later [`NeighbourList::build_reusing`]; an
+    /// array still shared (with cached weights built on these lists) is left alone.
+    pub(crate) fn into_buffers(self, bufs: &mut ListBuffers) {
+        if let Ok(v) = Arc::try_unwrap(self.offsets) {
+            bufs.offsets = v;
+        }
+        if let Ok(v) = Arc::try_unwrap(self.indices) {
+            bufs.indices = v;
         }
     }
 
@@ -114,7 +169,8 @@ crate::simd::multiversion! {
         radius: f64,
         lo: usize,
         hi: usize,
-    ) -> (Vec<usize>, Vec<u32>)
+        buf: &mut ChunkBuffers,
+    )
 }
 
 /// Candidates of each row from `search`, kept by [`interacts`], sorted. With one h the
@@ -130,28 +186,33 @@ fn build_body<const WIDE: bool, const D: usize>(
     radius: f64,
     lo: usize,
     hi: usize,
-) -> (Vec<usize>, Vec<u32>) {
+    buf: &mut ChunkBuffers,
+) {
     let x = particles.positions();
     let h = particles.h();
     let uniform = particles.has_uniform_h() && !h.is_empty();
-    let mut counts = Vec::with_capacity(hi - lo);
-    let mut idx = Vec::new();
-    let mut cand = Vec::new();
-    let mut d2 = Vec::new();
+    let ChunkBuffers {
+        counts,
+        idx,
+        cand,
+        d2,
+    } = buf;
+    counts.clear();
+    idx.clear();
     for i in lo..hi {
         cand.clear();
-        search.candidates_into(&x[i], radius, &mut cand);
+        search.candidates_into(&x[i], radius, cand);
         let start = idx.len();
         if uniform {
             let r = kappa * h[i];
             let r2max = r * r;
             d2.resize(cand.len(), 0.0);
-            crate::simd::row_distance_sq::<WIDE, D>(domain, &x[i], x, &cand, &mut d2);
+            crate::simd::row_distance_sq::<WIDE, D>(domain, &x[i], x, cand, d2);
             // Branch-free compaction: about a third of the candidates pass, unpredictably.
             idx.resize(start + cand.len(), 0);
             let out = &mut idx[start..];
             let mut kept = 0;
-            for (&j, &d) in cand.iter().zip(&d2) {
+            for (&j, &d) in cand.iter().zip(d2.iter()) {
                 out[kept] = j;
                 kept += (d < r2max) as usize;
             }
@@ -168,7 +229,6 @@ fn build_body<const WIDE: bool, const D: usize>(
         idx.truncate(len);
         counts.push(len - start);
     }
-    (counts, idx)
 }
 
 /// Removes repeats from a sorted slice in place; returns the length kept.

@@ -13,6 +13,7 @@ mod order;
 pub use brute_force::BruteForce;
 pub use cell_list::CellList;
 pub use kdtree::KdTreeSearch;
+pub(crate) use list::ListBuffers;
 pub use list::NeighbourList;
 pub use order::morton_order;
 

@@ -219,15 +219,29 @@ pub(crate) struct PairFactors {
 }
 
 impl PairFactors {
-    pub(crate) fn new(kernel: &Kernel, h: &[f64], uniform: bool) -> Self {
-        let norm: Vec<f64> = h.iter().map(|&h| kernel.norm(h)).collect();
-        let inv_h2: Vec<f64> = h.iter().map(|&h| 1.0 / (h * h)).collect();
+    /// The factors of smoothing lengths `h` (one h for all when `uniform`), written into
+    /// the arrays of earlier factors ([`PairFactors::into_storage`]; empty ones will do).
+    pub(crate) fn new_reusing(
+        kernel: &Kernel,
+        h: &[f64],
+        uniform: bool,
+        (mut norm, mut inv_h2): (Vec<f64>, Vec<f64>),
+    ) -> Self {
+        norm.clear();
+        norm.extend(h.iter().map(|&h| kernel.norm(h)));
+        inv_h2.clear();
+        inv_h2.extend(h.iter().map(|&h| 1.0 / (h * h)));
         let uniform = (uniform && !h.is_empty()).then(|| (norm[0], inv_h2[0]));
         PairFactors {
             norm,
             inv_h2,
             uniform,
         }
+    }
+
+    /// The two arrays, for [`PairFactors::new_reusing`].
+    pub(crate) fn into_storage(self) -> (Vec<f64>, Vec<f64>) {
+        (self.norm, self.inv_h2)
     }
 
     /// W_ij from the squared distance: symmetric in i and j (bitwise), the mean of the two

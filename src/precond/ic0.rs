@@ -285,6 +285,11 @@ fn grid_index(alpha: f64) -> usize {
         .unwrap_or(GRID - 1)
 }
 
+thread_local! {
+    /// [`Ic0::place`]'s column slots on this thread: u32::MAX outside a row being placed.
+    static PLACE_SLOTS: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// How a new matrix fitted a kept pattern ([`Ic0::refactor_from_weights`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PatternFit {
@@ -315,6 +320,9 @@ impl PatternFit {
 pub struct RefactorBuffers {
     base: Vec<f64>,
     best: Vec<f64>,
+    /// The factoriser's dense scatter rows.
+    w: Vec<f64>,
+    wp: Vec<f64>,
 }
 
 impl Ic0 {
@@ -433,6 +441,8 @@ impl Ic0 {
         best.resize(len, 0.0);
         let fit = self.place(ip, ind, val, Some(&mut base));
         let hint = self.shift;
+        let rows = (std::mem::take(&mut bufs.w), std::mem::take(&mut bufs.wp));
+        let scratch = self.scratch.into_inner().unwrap_or_else(|e| e.into_inner());
         let mut f = Factoriser::on_pattern(
             self.offsets,
             self.cols,
@@ -444,7 +454,10 @@ impl Ic0 {
             self.mid,
             self.par,
             self.fill,
+            rows,
         );
+        // The same order: its inverse and the application's scratch serve the new factor.
+        (f.inv, f.apply_scratch) = (self.inv, scratch);
         let found = f.search((hint > 0.0).then_some(hint))?;
         f.leave_buffers(bufs);
         Ok((f.finish(found), fit))
@@ -539,13 +552,19 @@ impl Ic0 {
             }
             fit
         };
-        let init = || vec![u32::MAX; n];
+        // The slots of the thread that runs a block (kept between calls: a time loop's
+        // refactorisations ask for no N-sized scratch; every entry is u32::MAX between rows).
+        let run = |s| {
+            PLACE_SLOTS.with_borrow_mut(|slot| {
+                if slot.len() < n {
+                    slot.resize(n, u32::MAX);
+                }
+                block(slot, s)
+            })
+        };
         let fits: Vec<PatternFit> = match self.par {
-            Par::Seq => {
-                let mut slot = init();
-                slices.into_iter().map(|s| block(&mut slot, s)).collect()
-            }
-            Par::Rayon => slices.into_par_iter().map_init(init, block).collect(),
+            Par::Seq => slices.into_iter().map(run).collect(),
+            Par::Rayon => slices.into_par_iter().map(run).collect(),
         };
         fits.iter().fold(PatternFit::default(), |a, f| PatternFit {
             entries: a.entries + f.entries,
@@ -704,6 +723,10 @@ struct Factoriser {
     /// The scatter rows of the parts (see [`factor`]).
     wp: Vec<f64>,
     perm: Option<Vec<usize>>,
+    /// The inverse of `perm` when known already (a refactorisation's), else empty.
+    inv: Vec<usize>,
+    /// The finished factor's application scratch (a refactorisation's old one).
+    apply_scratch: Vec<f64>,
     split: Vec<usize>,
     /// See [`Pattern::mid`].
     mid: Vec<usize>,
@@ -905,12 +928,13 @@ impl Factoriser {
             mid,
             par,
             fill,
+            (Vec::new(), Vec::new()),
         ))
     }
 
     /// A factoriser of the values `base` on a built pattern, writing its attempts into
     /// `work` and keeping the best in `best` (both the pattern's length; their old contents
-    /// are overwritten), with fresh scratch.
+    /// are overwritten), its scatter rows `rows` (w, wp: any contents, resized and zeroed).
     #[allow(clippy::too_many_arguments)]
     fn on_pattern(
         offsets: Vec<usize>,
@@ -923,19 +947,26 @@ impl Factoriser {
         mid: Vec<usize>,
         par: Par,
         fill: IcFill,
+        (mut w, mut wp): (Vec<f64>, Vec<f64>),
     ) -> Self {
         let n = offsets.len() - 1;
         debug_assert!(base.len() == cols.len() && best.len() == cols.len());
         let (a, b) = (split[0], split[split.len() - 1]);
+        w.clear();
+        w.resize(n, 0.0);
+        wp.clear();
+        wp.resize((split.len() - 1) * a + b - a, 0.0);
         Factoriser {
             offsets,
             cols,
             base,
             work,
             best,
-            w: vec![0.0; n],
-            wp: vec![0.0; (split.len() - 1) * a + b - a],
+            w,
+            wp,
             perm,
+            inv: Vec::new(),
+            apply_scratch: Vec::new(),
             split,
             mid,
             par,
@@ -1049,10 +1080,17 @@ impl Factoriser {
     fn leave_buffers(&mut self, bufs: &mut RefactorBuffers) {
         bufs.base = std::mem::take(&mut self.base);
         bufs.best = std::mem::take(&mut self.work);
+        bufs.w = std::mem::take(&mut self.w);
+        bufs.wp = std::mem::take(&mut self.wp);
     }
 
     fn finish(self, shift: f64) -> Ic0 {
-        let inv = self.perm.as_deref().map_or_else(Vec::new, inverse);
+        let n = self.offsets.len() - 1;
+        let inv = match self.perm.as_deref() {
+            Some(_) if self.inv.len() == n => self.inv,
+            Some(p) => inverse(p),
+            None => Vec::new(),
+        };
         Ic0 {
             offsets: self.offsets,
             cols: self.cols,
@@ -1065,7 +1103,7 @@ impl Factoriser {
             fill: self.fill,
             shift,
             attempts: self.attempts,
-            scratch: Mutex::new(Vec::new()),
+            scratch: Mutex::new(self.apply_scratch),
         }
     }
 }

@@ -511,7 +511,7 @@ fn output<const D: usize>(
         check = if den > 0.0 { num / den } else { num };
     }
     let s = &cfg.solver;
-    Ok(Snapshot {
+    let snapshot = Snapshot {
         meta: SnapshotMeta {
             dimension: D,
             domain: BoxMeta {
@@ -549,7 +549,9 @@ fn output<const D: usize>(
             VelocityMode::Evolved => v.to_vec(),
         },
         xdot,
-    })
+    };
+    scheme.recycle(config);
+    Ok(snapshot)
 }
 
 fn write_outputs(out: &Path, r: &ShearResult) -> Result<()> {
