@@ -365,3 +365,73 @@ fn solver_failure_mid_run_is_reported_with_time_and_step() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A scheme's time loop builds each configuration into the memory of the last one it was
+/// handed back (`System::rates` recycles its own): the rates are bit for bit those of
+/// configurations built anew, step after step, for both schemes and both velocity modes.
+#[test]
+fn scheme_rates_from_recycled_configurations_equal_fresh_ones() {
+    use lmc_sph::gradient::GradientKind;
+    use lmc_sph::integrate::System;
+    use lmc_sph::problems::{arrange, shear_velocity, unit_box_particles};
+    use lmc_sph::scheme::{Scheme, SchemeConfig};
+    use lmc_sph::solver::VelocitySolverConfig;
+    let pos = arrange::<2>(Arrangement::Perturbed, 900, 4).unwrap();
+    let p = unit_box_particles(pos, 1.0).unwrap();
+    let x0: Vec<f64> = p.positions().iter().flatten().copied().collect();
+    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+    let field: lmc_sph::scheme::VelocityField<2> = std::sync::Arc::new(|x, _| shear_velocity(x));
+    for kind in SchemeKind::ALL {
+        for velocity in [VelocityMode::Prescribed, VelocityMode::Evolved] {
+            let make = || {
+                let cfg = SchemeConfig {
+                    kind,
+                    velocity,
+                    gradient: GradientKind::Corrected,
+                    solver: VelocitySolverConfig::default(),
+                };
+                let field = (velocity == VelocityMode::Prescribed).then(|| field.clone());
+                let (m, h) = (p.masses().to_vec(), p.h().to_vec());
+                Scheme::<2>::new(
+                    cfg,
+                    Domain::periodic_unit(),
+                    kernel,
+                    m,
+                    h,
+                    field,
+                    Par::Rayon,
+                )
+                .unwrap()
+            };
+            let (mut recycling, mut fresh) = (make(), make());
+            let (mut x, mut v) = (
+                x0.clone(),
+                p.positions()
+                    .iter()
+                    .flat_map(shear_velocity)
+                    .collect::<Vec<_>>(),
+            );
+            for step in 0..3 {
+                let (mut dx, mut dv) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+                recycling
+                    .rates(0.01 * step as f64, &x, &v, &mut dx, &mut dv)
+                    .unwrap();
+                // The fresh scheme's configurations are dropped, never handed back.
+                let c = fresh.evaluate(0.01 * step as f64, &x, &v).unwrap();
+                drop(c);
+                let bits = |a: &[f64]| a.iter().map(|z| z.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&dx),
+                    bits(fresh.particle_velocity()),
+                    "{kind:?} {velocity:?} step {step}"
+                );
+                for (xi, d) in x.iter_mut().zip(&dx) {
+                    *xi = (*xi + 0.004 * d).rem_euclid(1.0);
+                }
+                for (vi, a) in v.iter_mut().zip(&dv) {
+                    *vi += 0.004 * a;
+                }
+            }
+        }
+    }
+}
