@@ -134,11 +134,11 @@ impl<const D: usize> Configuration<D> {
             kernel,
             search,
             neighbours,
-            density: std::mem::take(&mut bufs.density),
+            density: Vec::new(),
             factors,
             par,
         };
-        let mut rho = std::mem::take(&mut config.density);
+        let mut rho = std::mem::take(&mut bufs.density);
         config.density_into(crate::simd::wide(), &mut rho);
         config.density = rho;
         Ok(config)

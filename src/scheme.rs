@@ -227,13 +227,17 @@ impl<const D: usize> Scheme<D> {
 
     /// The configuration (tree, lists, density) of the positions `x` (flat, N x D).
     pub fn configuration(&self, x: &[f64]) -> Result<Configuration<D>> {
+        Configuration::new(self.particles_at(x)?, self.domain, self.kernel, self.par)
+    }
+
+    /// This scheme's particles at the positions `x` (flat, N x D), new.
+    fn particles_at(&self, x: &[f64]) -> Result<Particles<D>> {
         check_len("positions", self.masses.len() * D, x.len())?;
         let pos: Vec<[f64; D]> = x
             .chunks_exact(D)
             .map(|c| std::array::from_fn(|k| c[k]))
             .collect();
-        let particles = Particles::new(pos, self.masses.clone(), self.h.clone())?;
-        Configuration::new(particles, self.domain, self.kernel, self.par)
+        Particles::new(pos, self.masses.clone(), self.h.clone())
     }
 
     /// Hands a configuration that [`Scheme::evaluate`] returned back to the scheme: the next
@@ -249,14 +253,17 @@ impl<const D: usize> Scheme<D> {
 
     /// [`Scheme::configuration`], into the memory of the last configuration handed back.
     fn configuration_reusing(&mut self, x: &[f64]) -> Result<Configuration<D>> {
-        let Some(mut particles) = self.spare_particles.take() else {
-            return self.configuration(x);
+        let particles = match self.spare_particles.take() {
+            Some(mut particles) => {
+                check_len("positions", self.masses.len() * D, x.len())?;
+                crate::error::check_finite("positions", x)?;
+                for (p, c) in particles.positions_mut().iter_mut().zip(x.chunks_exact(D)) {
+                    p.copy_from_slice(c);
+                }
+                particles
+            }
+            None => self.particles_at(x)?,
         };
-        check_len("positions", self.masses.len() * D, x.len())?;
-        crate::error::check_finite("positions", x)?;
-        for (p, c) in particles.positions_mut().iter_mut().zip(x.chunks_exact(D)) {
-            p.copy_from_slice(c);
-        }
         Configuration::new_reusing(
             particles,
             self.domain,
