@@ -22,6 +22,7 @@ pub fn cg(
 ) -> Result<SolveStats> {
     let (n, k) = (sys.op.nrows(), sys.ncols);
     ws.ensure(n, k, 4, 0);
+    ws.ensure_packed();
     let par = ws.par;
     let mut t = Tracker::new("cg", pc, sys, x, opts, &mut ws.reducer, par, monitor)?;
     let [r, z, p, q] = &mut ws.blocks[..4] else {

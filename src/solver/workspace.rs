@@ -12,9 +12,9 @@ pub struct Workspace {
     pub(crate) ncols: usize,
     pub(crate) blocks: Vec<Vec<f64>>,
     pub(crate) basis: Vec<Vec<f64>>,
-    /// Two blocks of N x (ncols - 1) (empty for one column): the columns still iterating,
-    /// packed, and the operator's or preconditioner's result on them (CG applies both to
-    /// those columns only, once some have converged).
+    /// Two blocks of N x (ncols - 1) (empty for one column, and for methods that apply every
+    /// column): the columns still iterating, packed, and the operator's or preconditioner's
+    /// result on them (CG applies both to those columns only, once some are done).
     pub(crate) packed: [Vec<f64>; 2],
     pub(crate) reducer: Reducer,
     pub(crate) par: Par,
@@ -41,8 +41,7 @@ impl Workspace {
             self.blocks.clear();
             self.basis.clear();
             self.reducer = Reducer::new(n, ncols, self.par);
-            let packed = n * ncols.saturating_sub(1);
-            self.packed = [vec![0.0; packed], vec![0.0; packed]];
+            self.packed = [Vec::new(), Vec::new()];
             self.n = n;
             self.ncols = ncols;
         }
@@ -51,6 +50,17 @@ impl Workspace {
         }
         while self.basis.len() < nbasis {
             self.basis.push(vec![0.0; len]);
+        }
+    }
+
+    /// Makes room for the two packed blocks of N x (ncols - 1) of a method that applies the
+    /// active columns only (after [`Workspace::ensure`]; none for one column).
+    pub(crate) fn ensure_packed(&mut self) {
+        let len = self.n * self.ncols.saturating_sub(1);
+        for block in &mut self.packed {
+            if block.len() != len {
+                *block = vec![0.0; len];
+            }
         }
     }
 
