@@ -280,6 +280,126 @@ fn per_particle_smoothing_lengths() {
     }
 }
 
+/// A search that forwards to a cell grid but has no candidate keys: the list build then
+/// queries and sorts every row alone.
+struct Unkeyed<'a, const D: usize>(&'a CellList<D>);
+
+impl<const D: usize> NeighbourSearch<D> for Unkeyed<'_, D> {
+    fn for_each_candidate(&self, point: &[f64; D], radius: f64, f: &mut dyn FnMut(u32)) {
+        self.0.for_each_candidate(point, radius, f)
+    }
+    fn candidates_into(&self, point: &[f64; D], radius: f64, out: &mut Vec<u32>) {
+        self.0.candidates_into(point, radius, out)
+    }
+}
+
+/// Rows built by cell group (one query and one sort per group of rows sharing a cell) equal
+/// rows queried alone and brute force, bit for bit: several chunks of rows, the particles
+/// in lattice, Morton and random order, one h and per-particle h, the support's grid and a
+/// finer one (several cells each way), in a periodic and an open box.
+#[test]
+fn rows_grouped_by_cell_equal_rows_queried_alone() {
+    let mut rng = Rng::new(5);
+    let n = 3000;
+    let mut sheared = arrange::<2>(Arrangement::Perturbed, n, 3).unwrap();
+    lmc_sph::problems::shear_map(&mut sheared, 1.0).unwrap();
+    Domain::<2>::periodic_unit().wrap_all(&mut sheared).unwrap();
+    let morton = lmc_sph::neighbours::morton_order(&sheared).unwrap();
+    let mut shuffled = sheared.clone();
+    for i in (1..n).rev() {
+        shuffled.swap(i, (rng.uniform() * (i + 1) as f64) as usize % (i + 1));
+    }
+    let orders = [
+        sheared.clone(),
+        morton.iter().map(|&k| sheared[k]).collect::<Vec<_>>(),
+        shuffled,
+    ];
+    let spacing = (1.0 / n as f64).sqrt();
+    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+    let mut grouped_rows = 0;
+    for domain in [
+        Domain::periodic_unit(),
+        Domain::new([1.0, 1.0], [false, false]).unwrap(),
+    ] {
+        for pos in &orders {
+            for varying in [false, true] {
+                let h: Vec<f64> = (0..n)
+                    .map(|_| {
+                        spacing
+                            * if varying {
+                                0.8 + 0.4 * rng.uniform()
+                            } else {
+                                1.0
+                            }
+                    })
+                    .collect();
+                let p = Particles::new(pos.clone(), vec![1.0 / n as f64; n], h).unwrap();
+                let radius = kernel.support_over_h() * p.h_max();
+                let bf = BruteForce::new(p.positions(), &domain);
+                let reference = NeighbourList::build(&bf, &p, &domain, &kernel, Par::Seq);
+                for r in [radius, 0.4 * radius] {
+                    let cells = CellList::new(p.positions(), &domain, r).unwrap();
+                    let alone =
+                        NeighbourList::build(&Unkeyed(&cells), &p, &domain, &kernel, Par::Seq);
+                    assert_eq!(alone, reference, "rows alone, radius {r}");
+                    for par in [Par::Seq, Par::Rayon] {
+                        let grouped = NeighbourList::build(&cells, &p, &domain, &kernel, par);
+                        assert_eq!(grouped, reference, "rows by cell, radius {r}");
+                    }
+                    // Rows sharing a cell with at least two others (the grouped path's size).
+                    let mut per_key = std::collections::HashMap::new();
+                    for x in p.positions() {
+                        *per_key.entry(cells.candidate_key(x, radius)).or_insert(0) += 1;
+                    }
+                    grouped_rows += per_key.values().filter(|&&c| c >= 3).sum::<usize>();
+                }
+            }
+        }
+    }
+    assert!(grouped_rows > 10 * n, "the grouped path was hardly taken");
+}
+
+/// Points with one candidate key get the same candidates in the same order, and the
+/// candidates hold every particle within the radius: random points, on and near the faces,
+/// in periodic, open and mixed boxes, at the grid's radius and at others.
+#[test]
+fn points_with_one_candidate_key_get_the_same_candidates() {
+    let mut rng = Rng::new(8);
+    for domain in boxes([1.0, 0.7]) {
+        let pos = scaled(
+            arrange::<2>(Arrangement::Random, 500, 2).unwrap(),
+            [1.0, 0.7],
+        );
+        let cells = CellList::new(&pos, &domain, 0.09).unwrap();
+        for radius in [0.09, 0.05, 0.2] {
+            let mut first: std::collections::HashMap<u64, Vec<u32>> = Default::default();
+            let queries: Vec<[f64; 2]> = (0..3000)
+                .map(|k| match k % 3 {
+                    0 => [rng.uniform(), 0.7 * rng.uniform()],
+                    1 => [0.0, 0.7 * rng.uniform()],
+                    _ => [1.0 - 1e-12 * rng.uniform(), 0.7 - 1e-15],
+                })
+                .collect();
+            for q in &queries {
+                let mut cand = Vec::new();
+                cells.candidates_into(q, radius, &mut cand);
+                let mut sorted = cand.clone();
+                sorted.sort_unstable();
+                for (j, x) in pos.iter().enumerate() {
+                    if domain.distance_sq(q, x) <= radius * radius {
+                        assert!(sorted.binary_search(&(j as u32)).is_ok(), "{j} missed");
+                    }
+                }
+                if let Some(key) = cells.candidate_key(q, radius) {
+                    let seen = first.entry(key).or_insert_with(|| cand.clone());
+                    assert_eq!(seen, &cand, "key {key} at {q:?}");
+                }
+            }
+            assert!(first.len() > 10);
+        }
+    }
+}
+
 #[test]
 fn tiny_particle_sets() {
     // One and two particles: the tree over one point, a pair across the periodic face.

@@ -196,6 +196,24 @@ impl<const D: usize> NeighbourSearch<D> for CellList<D> {
     fn candidates_into(&self, point: &[f64; D], radius: f64, out: &mut Vec<u32>) {
         self.for_each_run(point, radius, |run| out.extend_from_slice(run));
     }
+
+    /// The cell coordinates of `point` as [`CellList::for_each_run`] computes them (not
+    /// wrapped or clamped: they alone, with the radius, decide the cells visited), in mixed
+    /// radix with one cell of margin on each side; `None` beyond the margin.
+    fn candidate_key(&self, point: &[f64; D], _radius: f64) -> Option<u64> {
+        let mut key = 0u64;
+        for k in 0..D {
+            let c = self.coord(point[k], k);
+            let n = self.dims[k] as isize;
+            if !(-1..=n).contains(&c) {
+                return None;
+            }
+            key = key
+                .checked_mul(self.dims[k] as u64 + 2)?
+                .checked_add((c + 1) as u64)?;
+        }
+        Some(key)
+    }
 }
 
 impl<const D: usize> CellList<D> {

@@ -26,14 +26,24 @@ pub(crate) struct ListBuffers {
     indices: Vec<u32>,
 }
 
-/// One chunk of rows: its counts and indices, and the scratch of its candidates.
+/// One chunk of rows: its counts and indices, and the scratch of its build.
 #[derive(Debug, Default)]
 struct ChunkBuffers {
     counts: Vec<usize>,
     idx: Vec<u32>,
     cand: Vec<u32>,
     d2: Vec<f64>,
+    /// The rows by candidate key: key * ROW_CHUNK + row within the chunk, sorted.
+    keys: Vec<u64>,
+    /// The rows in the order they were built (by key), and each row's (start, length) there.
+    built: Vec<u32>,
+    spans: Vec<(usize, usize)>,
 }
+
+/// Rows sharing a candidate key are built from one query, sorted once, when at least this
+/// many share it; fewer are queried and sorted row by row (a shared list is about three
+/// times a row's length, so sorting it pays only over several rows).
+const SHARED_MIN: usize = 3;
 
 impl NeighbourList {
     /// Builds the lists of every particle through `search`, keeping the pairs for which
@@ -173,9 +183,11 @@ crate::simd::multiversion! {
     )
 }
 
-/// Candidates of each row from `search`, kept by [`interacts`], sorted. With one h the
-/// squared distances of a row's candidates are computed in one vectorised pass and compared
-/// with the one support radius (the same comparison `interacts` makes).
+/// Candidates of each row from `search`, kept by [`interacts`], sorted. Where the search
+/// has candidate keys ([`NeighbourSearch::candidate_key`]: a cell grid's cells), the rows of
+/// the chunk are grouped by key, and a group's candidates are queried, sorted and freed of
+/// repeats once; each row then keeps its own in that order, already sorted. Either way a row
+/// holds exactly the candidates that pass the predicate, ascending, once each.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn build_body<const WIDE: bool, const D: usize>(
@@ -189,45 +201,146 @@ fn build_body<const WIDE: bool, const D: usize>(
     buf: &mut ChunkBuffers,
 ) {
     let x = particles.positions();
-    let h = particles.h();
-    let uniform = particles.has_uniform_h() && !h.is_empty();
     let ChunkBuffers {
         counts,
         idx,
         cand,
         d2,
+        keys,
+        built,
+        spans,
     } = buf;
     counts.clear();
     idx.clear();
-    for i in lo..hi {
-        cand.clear();
-        search.candidates_into(&x[i], radius, cand);
-        let start = idx.len();
-        if uniform {
-            let r = kappa * h[i];
-            let r2max = r * r;
-            d2.resize(cand.len(), 0.0);
-            crate::simd::row_distance_sq::<WIDE, D>(domain, &x[i], x, cand, d2);
-            // Branch-free compaction: about a third of the candidates pass, unpredictably.
-            idx.resize(start + cand.len(), 0);
-            let out = &mut idx[start..];
-            let mut kept = 0;
-            for (&j, &d) in cand.iter().zip(d2.iter()) {
-                out[kept] = j;
-                kept += (d < r2max) as usize;
+    keys.clear();
+    let chunk = ROW_CHUNK as u64;
+    let keyed = (lo..hi).all(|i| {
+        match search
+            .candidate_key(&x[i], radius)
+            .and_then(|k| k.checked_mul(chunk))
+        {
+            Some(k) => {
+                keys.push(k + (i - lo) as u64);
+                true
             }
-            idx.truncate(start + kept);
-        } else {
-            idx.extend(cand.iter().copied().filter(|&j| {
-                let r2 = domain.distance_sq(&x[i], &x[j as usize]);
-                interacts(r2, kappa, h[i], h[j as usize])
-            }));
+            None => false,
         }
-        let row = &mut idx[start..];
-        row.sort_unstable();
-        let len = start + dedup_sorted(row);
-        idx.truncate(len);
-        counts.push(len - start);
+    });
+    if !keyed {
+        for i in lo..hi {
+            let start = idx.len();
+            alone::<WIDE, D>(search, particles, domain, kappa, radius, i, cand, d2, idx);
+            counts.push(idx.len() - start);
+        }
+        return;
+    }
+    keys.sort_unstable();
+    built.clear();
+    spans.clear();
+    spans.resize(hi - lo, (0, 0));
+    let mut g = 0;
+    while g < keys.len() {
+        let key = keys[g] / chunk;
+        let e = g + keys[g..].partition_point(|&k| k / chunk == key);
+        let members = keys[g..e].iter().map(|&k| (k % chunk) as usize);
+        if e - g < SHARED_MIN {
+            for r in members {
+                let start = built.len();
+                alone::<WIDE, D>(
+                    search,
+                    particles,
+                    domain,
+                    kappa,
+                    radius,
+                    lo + r,
+                    cand,
+                    d2,
+                    built,
+                );
+                spans[r] = (start, built.len() - start);
+            }
+        } else {
+            cand.clear();
+            search.candidates_into(&x[lo + (keys[g] % chunk) as usize], radius, cand);
+            cand.sort_unstable();
+            let len = dedup_sorted(cand);
+            cand.truncate(len);
+            for r in members {
+                let start = built.len();
+                keep_pairs::<WIDE, D>(particles, domain, kappa, lo + r, cand, d2, built);
+                spans[r] = (start, built.len() - start);
+            }
+        }
+        g = e;
+    }
+    // The rows in row order.
+    for &(start, len) in spans.iter() {
+        idx.extend_from_slice(&built[start..start + len]);
+        counts.push(len);
+    }
+}
+
+/// Appends row i to `out` from its own query: its candidates kept, then sorted (no closure:
+/// a closure would not inherit the caller's target features, and its intrinsics would not
+/// inline).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn alone<const WIDE: bool, const D: usize>(
+    search: &dyn NeighbourSearch<D>,
+    particles: &Particles<D>,
+    domain: &Domain<D>,
+    kappa: f64,
+    radius: f64,
+    i: usize,
+    cand: &mut Vec<u32>,
+    d2: &mut Vec<f64>,
+    out: &mut Vec<u32>,
+) {
+    cand.clear();
+    search.candidates_into(&particles.positions()[i], radius, cand);
+    let start = out.len();
+    keep_pairs::<WIDE, D>(particles, domain, kappa, i, cand, d2, out);
+    let row = &mut out[start..];
+    row.sort_unstable();
+    let len = start + dedup_sorted(row);
+    out.truncate(len);
+}
+
+/// Appends to `out` the candidates j of row i that pass [`interacts`], in their order. With
+/// one h the squared distances are computed in one vectorised pass and compared with the one
+/// support radius (the same comparison `interacts` makes).
+#[inline(always)]
+fn keep_pairs<const WIDE: bool, const D: usize>(
+    particles: &Particles<D>,
+    domain: &Domain<D>,
+    kappa: f64,
+    i: usize,
+    cand: &[u32],
+    d2: &mut Vec<f64>,
+    out: &mut Vec<u32>,
+) {
+    let x = particles.positions();
+    let h = particles.h();
+    let start = out.len();
+    if particles.has_uniform_h() {
+        let r = kappa * h[i];
+        let r2max = r * r;
+        d2.resize(cand.len(), 0.0);
+        crate::simd::row_distance_sq::<WIDE, D>(domain, &x[i], x, cand, d2);
+        // Branch-free compaction: about a third of the candidates pass, unpredictably.
+        out.resize(start + cand.len(), 0);
+        let dst = &mut out[start..];
+        let mut kept = 0;
+        for (&j, &d) in cand.iter().zip(d2.iter()) {
+            dst[kept] = j;
+            kept += (d < r2max) as usize;
+        }
+        out.truncate(start + kept);
+    } else {
+        out.extend(cand.iter().copied().filter(|&j| {
+            let r2 = domain.distance_sq(&x[i], &x[j as usize]);
+            interacts(r2, kappa, h[i], h[j as usize])
+        }));
     }
 }
 

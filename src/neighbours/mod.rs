@@ -28,6 +28,15 @@ pub trait NeighbourSearch<const D: usize>: Sync {
     fn candidates_into(&self, point: &[f64; D], radius: f64, out: &mut Vec<u32>) {
         self.for_each_candidate(point, radius, &mut |j| out.push(j));
     }
+
+    /// A key such that two points with the same `Some` key get the same candidates, in the
+    /// same order, from queries at the same `radius` (a cell grid: the cell a point falls
+    /// in). The list build then queries once for all rows sharing a key. `None` (the
+    /// default): no such key, every row is queried alone.
+    fn candidate_key(&self, point: &[f64; D], radius: f64) -> Option<u64> {
+        let _ = (point, radius);
+        None
+    }
 }
 
 /// The pair predicate: particles at squared distance `r2` with smoothing lengths `hi`, `hj`
