@@ -69,7 +69,7 @@ fn operator(c: &mut Criterion) {
             for par in [Par::Seq, Par::Rayon] {
                 let config = Configuration::new(particles.clone(), domain, kernel, par).unwrap();
                 for s in Strategy::ALL {
-                    let op = config.operator(s, Form::Average);
+                    let op = config.operator(s, Form::Average).unwrap();
                     g.bench_function(format!("apply/{s}/{par:?}"), |b| {
                         b.iter(|| op.apply(black_box(&x), &mut y, 1))
                     });

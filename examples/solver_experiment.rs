@@ -202,7 +202,7 @@ fn main() -> Result<()> {
     // One workspace for every solve: it is sized by the first and reused by the rest.
     let mut ws = Workspace::new(Par::Rayon);
     let mut check = vec![0.0; n * D];
-    let average = config.operator(Strategy::OnTheFly, Form::Average);
+    let average = config.operator(Strategy::OnTheFly, Form::Average)?;
     let mut rows = Vec::new();
     for candidate in candidates {
         let t = Instant::now();

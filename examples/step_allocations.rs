@@ -1,12 +1,13 @@
 //! Where a time loop of the mass-conserving scheme allocates: a report program with a
-//! counting global allocator. Each step builds the configuration (tree, lists, density) for
+//! counting global allocator. Each step builds the configuration (lists, density) for
 //! the moved particles into the previous step's memory (`Configuration::new_reusing`; with
 //! `fresh`, `Configuration::new` of new particles), solves Eq. (1) with `VelocitySolver` (CG +
 //! ic1, warm started, the IC pattern kept as long as `PrecondSettings::ic_keep_pattern`
 //! allows, the bench's settings), then moves the particles by one time step; the table gives
 //! the allocations and the bytes asked for in each part, step by step. With the reuse, a step
-//! whose pattern is kept asks for kiddo's tree (26 bytes a particle at N = 1e5) and little
-//! else.
+//! whose pattern is kept asks for next to nothing (0–8 bytes a particle at N = 1e5: the
+//! kd-tree, which kiddo cannot rebuild in place, is built only by on-the-fly operators),
+//! except where the lists or the factor grow.
 //!
 //! ```text
 //! cargo run --release --example step_allocations               # 2D, N = 1e5, 6 steps

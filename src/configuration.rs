@@ -1,7 +1,7 @@
-//! One particle configuration ready for Eq. (1): particles in their box, a kernel, the kd-tree
-//! (for on-the-fly queries), the neighbour lists (built through a cell grid) and the summation
-//! density, all built once and shared by every operator, preconditioner and diagnostic of that
-//! configuration.
+//! One particle configuration ready for Eq. (1): particles in their box, a kernel, the
+//! neighbour lists (built through a cell grid), the summation density and, on first use, the
+//! kd-tree (for on-the-fly queries), all built once and shared by every operator,
+//! preconditioner and diagnostic of that configuration.
 
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
@@ -13,6 +13,7 @@ use crate::operator::{
 };
 use crate::par::{for_each_block, for_each_row, Par};
 use crate::particles::Particles;
+use std::sync::OnceLock;
 
 /// The memory of a [`Configuration`] kept for the next one of a time loop
 /// ([`Configuration::into_buffers`], [`Configuration::new_reusing`]): the cell grid's and
@@ -26,7 +27,7 @@ pub struct ConfigurationBuffers {
     density: Vec<f64>,
 }
 
-/// Particles, box, kernel, neighbour search, neighbour lists and density of one configuration.
+/// Particles, box, kernel, neighbour lists, density and neighbour search of one configuration.
 ///
 /// ```
 /// use lmc_sph::prelude::*;
@@ -44,7 +45,9 @@ pub struct Configuration<const D: usize> {
     particles: Particles<D>,
     domain: Domain<D>,
     kernel: Kernel,
-    search: KdTreeSearch<D>,
+    /// Built on first use ([`Configuration::search`]): only on-the-fly operators and wider
+    /// searches query it, so a time loop of cached operators never builds it.
+    search: OnceLock<KdTreeSearch<D>>,
     neighbours: NeighbourList,
     density: Vec<f64>,
     factors: PairFactors,
@@ -52,10 +55,11 @@ pub struct Configuration<const D: usize> {
 }
 
 impl<const D: usize> Configuration<D> {
-    /// Wraps the particles into the box and builds the tree, the lists and the density.
+    /// Wraps the particles into the box and builds the lists and the density (the kd-tree
+    /// waits for its first use: [`Configuration::search`]).
     ///
-    /// Errors: a kernel of another dimension, more than (2^31 - 1) / D particles, a support (kappa * h_max) too large for a periodic
-    /// axis, a particle that cannot be wrapped, a tree that cannot be built.
+    /// Errors: a kernel of another dimension, more than (2^31 - 1) / D particles, a support
+    /// (kappa * h_max) too large for a periodic axis, a particle that cannot be wrapped.
     pub fn new(
         particles: Particles<D>,
         domain: Domain<D>,
@@ -74,7 +78,8 @@ impl<const D: usize> Configuration<D> {
     /// [`Configuration::new`] into the memory that an earlier configuration left in `bufs`
     /// ([`Configuration::into_buffers`]): the cell grid's, the neighbour lists', the kernel
     /// factors' and the density's arrays. A time loop that hands each configuration back
-    /// asks the allocator only for the kd-tree (kiddo builds it anew) and for what grows. The
+    /// asks the allocator for nothing but what grows (and, where an on-the-fly operator is
+    /// built, for the kd-tree: kiddo builds it anew). The
     /// same configuration, bit for bit, whatever the buffers held; on error `bufs` may be
     /// left emptier, never wrong.
     pub fn new_reusing(
@@ -106,10 +111,9 @@ impl<const D: usize> Configuration<D> {
         }
         domain.check_support(kernel.support_over_h() * particles.h_max())?;
         domain.wrap_all(particles.positions_mut())?;
-        let search = KdTreeSearch::new(particles.positions(), &domain)?;
         // The lists through a cell grid (a few times faster than kd-tree queries at the
-        // support radius; the same lists, as both only propose candidates); the tree stays
-        // for on-the-fly queries.
+        // support radius; the same lists, as both only propose candidates); the tree is left
+        // for on-the-fly queries to build.
         let radius = kernel.support_over_h() * particles.h_max();
         let storage = std::mem::take(&mut bufs.cells);
         let cells = CellList::new_reusing(particles.positions(), &domain, radius, storage)?;
@@ -132,7 +136,7 @@ impl<const D: usize> Configuration<D> {
             particles,
             domain,
             kernel,
-            search,
+            search: OnceLock::new(),
             neighbours,
             density: Vec::new(),
             factors,
@@ -204,9 +208,24 @@ impl<const D: usize> Configuration<D> {
         &self.kernel
     }
 
-    /// The kd-tree search.
-    pub fn search(&self) -> &KdTreeSearch<D> {
-        &self.search
+    /// The kd-tree search over the particles, built on the first call (on-the-fly operators
+    /// and searches beyond the support need it; the lists, the density and the cached
+    /// operators do not). Later calls return the same tree.
+    ///
+    /// Errors: a tree kiddo cannot build (for instance very many particles on one
+    /// coordinate); the error is returned again by every call.
+    pub fn search(&self) -> Result<&KdTreeSearch<D>> {
+        if let Some(tree) = self.search.get() {
+            return Ok(tree);
+        }
+        let tree = KdTreeSearch::new(self.particles.positions(), &self.domain)?;
+        // Two threads may both build it; the trees are the same, one is kept.
+        Ok(self.search.get_or_init(|| tree))
+    }
+
+    /// Whether the kd-tree has been built ([`Configuration::search`]).
+    pub fn has_search(&self) -> bool {
+        self.search.get().is_some()
     }
 
     /// The neighbour lists (self included, rows sorted).
@@ -225,12 +244,15 @@ impl<const D: usize> Configuration<D> {
     }
 
     /// The operator of Eq. (1) (or its symmetric form) evaluated by `strategy`.
-    pub fn operator(&self, strategy: Strategy, form: Form) -> Box<dyn LinearOperator + '_> {
-        match strategy {
-            Strategy::OnTheFly => Box::new(OnTheFly::new(self, form)),
+    ///
+    /// Errors: only for [`Strategy::OnTheFly`], a kd-tree that cannot be built
+    /// ([`Configuration::search`]).
+    pub fn operator(&self, strategy: Strategy, form: Form) -> Result<Box<dyn LinearOperator + '_>> {
+        Ok(match strategy {
+            Strategy::OnTheFly => Box::new(OnTheFly::new(self, form)?),
             Strategy::CachedNeighbours => Box::new(CachedNeighbours::new(self, form)),
             Strategy::CachedWeights => Box::new(CachedWeights::new(self, form)),
-        }
+        })
     }
 
     /// The operator assembled as a sprs CSR matrix.

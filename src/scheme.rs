@@ -242,8 +242,8 @@ impl<const D: usize> Scheme<D> {
 
     /// Hands a configuration that [`Scheme::evaluate`] returned back to the scheme: the next
     /// evaluation builds into its memory ([`Configuration::new_reusing`]), so a time loop
-    /// whose configurations are all handed back asks the allocator for little more than
-    /// kiddo's tree. [`System::rates`] does it itself. A configuration of other particles
+    /// whose configurations are all handed back asks the allocator for next to nothing (the
+    /// kd-tree is built only for on-the-fly operators). [`System::rates`] does it itself. A configuration of other particles
     /// (masses or smoothing lengths not this scheme's) lends its lists' memory only.
     pub fn recycle(&mut self, config: Configuration<D>) {
         let particles = config.into_buffers(&mut self.spare);

@@ -310,6 +310,7 @@ fn solve_export_satisfies_eq1_and_the_shear_symmetry() {
     let v: Vec<f64> = (0..n).flat_map(|i| [vx[i], vy[i]]).collect();
     let mut av = vec![0.0; 2 * n];
     c.operator(Strategy::OnTheFly, Form::Average)
+        .unwrap()
         .apply(&xdot, &mut av, 2);
     let rn: f64 = av.iter().zip(&v).map(|(a, b)| (a - b) * (a - b)).sum();
     let vn: f64 = v.iter().map(|b| b * b).sum();

@@ -799,3 +799,52 @@ fn copying_positions_in_checks_first() {
     p.copy_positions_from(&[[0.3, 0.3], [0.5, 0.6]]).unwrap();
     assert_eq!(p.positions(), &[[0.3, 0.3], [0.5, 0.6]]);
 }
+
+/// The kd-tree is built on first use: not by the configuration, its lists, its density or
+/// its cached operators; by the on-the-fly operator, once (the same tree for every later
+/// call), giving the candidates of a fresh tree. Coincident particles (many on one point)
+/// build either a tree or an error value, never a panic.
+#[test]
+fn kd_tree_is_built_on_first_use() {
+    let pos = arrange::<2>(Arrangement::Perturbed, 900, 7).unwrap();
+    let p = unit_box_particles(pos, 1.0).unwrap();
+    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+    let c = Configuration::new(p, Domain::periodic_unit(), kernel, Par::Rayon).unwrap();
+    assert!(!c.has_search());
+    let x = vec![1.0; 2 * c.len()];
+    let mut y = vec![0.0; 2 * c.len()];
+    for s in [Strategy::CachedWeights, Strategy::CachedNeighbours] {
+        c.operator(s, Form::Average).unwrap().apply(&x, &mut y, 2);
+    }
+    assert!(!c.has_search(), "a cached operator built the tree");
+    c.operator(Strategy::OnTheFly, Form::Average)
+        .unwrap()
+        .apply(&x, &mut y, 2);
+    assert!(c.has_search());
+    let first = c.search().unwrap() as *const KdTreeSearch<2>;
+    assert_eq!(first, c.search().unwrap() as *const _, "built twice");
+    let fresh = KdTreeSearch::new(c.particles().positions(), c.domain()).unwrap();
+    for q in [[0.5, 0.5], [0.01, 0.99], [0.3, 0.0]] {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        c.search().unwrap().candidates_into(&q, 0.1, &mut a);
+        fresh.candidates_into(&q, 0.1, &mut b);
+        a.sort_unstable();
+        b.sort_unstable();
+        assert_eq!(a, b);
+    }
+    // 500 particles on one point and a few elsewhere.
+    let mut pos = vec![[0.25, 0.75]; 500];
+    pos.extend((0..50).map(|k| [0.5 + 0.005 * k as f64, 0.3]));
+    let p = Particles::uniform(pos, 1.0 / 550.0, 0.02).unwrap();
+    let c = Configuration::new(p, Domain::periodic_unit(), kernel, Par::Rayon).unwrap();
+    assert_eq!(c.neighbours().row(0).len(), 500);
+    let built = c.operator(Strategy::OnTheFly, Form::Average).map(|op| {
+        let (x, mut y) = (vec![1.0; c.len()], vec![0.0; c.len()]);
+        op.apply(&x, &mut y, 1);
+        y
+    });
+    match built {
+        Ok(y) => assert!(y.iter().all(|v| (v - 1.0).abs() < 1e-12)),
+        Err(e) => assert!(matches!(e, Error::NeighbourSearch(_)), "{e}"),
+    }
+}

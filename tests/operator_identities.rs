@@ -138,7 +138,7 @@ fn dense_solve(a: &Mat<f64>, v: &[f64], ncols: usize) -> Vec<f64> {
 
 /// ||A x - v||_2 plus the round-off of computing it (row tolerance times ||x||).
 fn residual<const D: usize>(c: &Configuration<D>, x: &[f64], v: &[f64], ncols: usize) -> f64 {
-    let op = c.operator(Strategy::CachedWeights, Form::Average);
+    let op = c.operator(Strategy::CachedWeights, Form::Average).unwrap();
     let ax = apply(&op, x, ncols);
     let r: Vec<f64> = ax.iter().zip(v).map(|(a, b)| a - b).collect();
     norm(&r) + row_tol(c) * norm(x)
@@ -202,7 +202,7 @@ fn check_partition_of_unity<const D: usize>(name: &str, c: &Configuration<D>) {
     let reference = ReferenceOperator::new(c.particles(), c.domain(), c.kernel(), Form::Average);
     let mut ops: Vec<(String, Box<dyn LinearOperator + '_>)> = Strategy::ALL
         .iter()
-        .map(|&s| (s.to_string(), c.operator(s, Form::Average)))
+        .map(|&s| (s.to_string(), c.operator(s, Form::Average).unwrap()))
         .collect();
     ops.push(("sparse".into(), Box::new(sparse)));
     ops.push(("dense".into(), Box::new(dense)));
@@ -473,7 +473,7 @@ fn check_momentum<const D: usize>(name: &str, c: &Configuration<D>) {
     let x = random_block(n, D, 7);
     let absx: Vec<f64> = x.iter().map(|a| a.abs()).collect();
     let abs_ax = apply(
-        &c.operator(Strategy::CachedWeights, Form::Average),
+        &c.operator(Strategy::CachedWeights, Form::Average).unwrap(),
         &absx,
         D,
     );
@@ -484,11 +484,11 @@ fn check_momentum<const D: usize>(name: &str, c: &Configuration<D>) {
         // Row round-off plus the two length-n outer sums.
         let tol = (row_tol(c) + 2.0 * n as f64 * EPS) * scale;
         for s in Strategy::ALL {
-            let ax = apply(&c.operator(s, Form::Average), &x, D);
+            let ax = apply(&c.operator(s, Form::Average).unwrap(), &x, D);
             let lhs: f64 = (0..n).map(|i| m[i] * rho[i] * ax[i * D + col]).sum();
             assert!((lhs - rhs).abs() <= tol, "{name} {s}: {lhs} vs {rhs}");
             // The same through S: its column sums are m_j rho_j.
-            let sx = apply(&c.operator(s, Form::Symmetric), &x, D);
+            let sx = apply(&c.operator(s, Form::Symmetric).unwrap(), &x, D);
             let ssum: f64 = (0..n).map(|i| sx[i * D + col]).sum();
             assert!((ssum - rhs).abs() <= tol, "{name} {s} (S): {ssum} vs {rhs}");
         }
@@ -498,10 +498,14 @@ fn check_momentum<const D: usize>(name: &str, c: &Configuration<D>) {
         let a = c.assemble_dense(Form::Average);
         let v = random_block(n, D, 8);
         let xd = dense_solve(&a, &v, D);
-        let axd = apply(&c.operator(Strategy::CachedWeights, Form::Average), &xd, D);
+        let axd = apply(
+            &c.operator(Strategy::CachedWeights, Form::Average).unwrap(),
+            &xd,
+            D,
+        );
         let absxd: Vec<f64> = xd.iter().map(|a| a.abs()).collect();
         let abs_axd = apply(
-            &c.operator(Strategy::CachedWeights, Form::Average),
+            &c.operator(Strategy::CachedWeights, Form::Average).unwrap(),
             &absxd,
             D,
         );
@@ -597,7 +601,7 @@ fn check_symbol<const D: usize>(kind: KernelKind, hf: f64, n: usize, modes: &[[i
             })
             .collect();
         for s in Strategy::ALL {
-            let au = apply(&c.operator(s, Form::Average), &u, 2);
+            let au = apply(&c.operator(s, Form::Average).unwrap(), &u, 2);
             for k in 0..u.len() {
                 assert!(
                     (au[k] - lam * u[k]).abs() <= tol,
@@ -658,7 +662,7 @@ fn check_strategies<const D: usize>(name: &str, c: &Configuration<D>) {
             let scale = apply(&reference, &absx, ncols);
             let mut ops: Vec<(String, Box<dyn LinearOperator + '_>)> = Strategy::ALL
                 .iter()
-                .map(|&s| (s.to_string(), c.operator(s, form)))
+                .map(|&s| (s.to_string(), c.operator(s, form).unwrap()))
                 .collect();
             ops.push(("sparse".into(), Box::new(sparse.clone())));
             ops.push(("dense".into(), Box::new(dense.clone())));
@@ -678,7 +682,7 @@ fn check_strategies<const D: usize>(name: &str, c: &Configuration<D>) {
             // Several columns at once equal the columns one by one, bit for bit (each column
             // is the same sequence of operations).
             for s in Strategy::ALL {
-                let op = c.operator(s, form);
+                let op = c.operator(s, form).unwrap();
                 let y = apply(&op, &x, ncols);
                 for col in 0..ncols {
                     let xc: Vec<f64> = (0..n).map(|i| x[i * ncols + col]).collect();
@@ -745,12 +749,14 @@ fn check_symmetric_form<const D: usize>(name: &str, c: &Configuration<D>) {
     // S xdot = b and A xdot = v agree: apply both to the same x.
     let x = random_block(n, D, 6);
     let sx = apply(
-        &c.operator(Strategy::CachedNeighbours, Form::Symmetric),
+        &c.operator(Strategy::CachedNeighbours, Form::Symmetric)
+            .unwrap(),
         &x,
         D,
     );
     let ax = apply(
-        &c.operator(Strategy::CachedNeighbours, Form::Average),
+        &c.operator(Strategy::CachedNeighbours, Form::Average)
+            .unwrap(),
         &x,
         D,
     );
@@ -800,8 +806,16 @@ fn check_same_operator<const D: usize>(
     let n = c.len();
     let x = random_block(n, D, 17);
     let x2 = permute_block(&x, map, D);
-    let ax = apply(&c.operator(Strategy::CachedWeights, Form::Average), &x, D);
-    let ax2 = apply(&c2.operator(Strategy::OnTheFly, Form::Average), &x2, D);
+    let ax = apply(
+        &c.operator(Strategy::CachedWeights, Form::Average).unwrap(),
+        &x,
+        D,
+    );
+    let ax2 = apply(
+        &c2.operator(Strategy::OnTheFly, Form::Average).unwrap(),
+        &x2,
+        D,
+    );
     let xmax = x.iter().map(|a| a.abs()).fold(0.0, f64::max);
     let mut diff = Vec::with_capacity(n * D);
     for i in 0..n {
@@ -826,9 +840,13 @@ fn check_same_operator<const D: usize>(
         .zip(&xd2)
         .map(|(a, b)| a - b)
         .collect();
-    let a1 = apply(&c.operator(Strategy::CachedWeights, Form::Average), &xd, D);
+    let a1 = apply(
+        &c.operator(Strategy::CachedWeights, Form::Average).unwrap(),
+        &xd,
+        D,
+    );
     let a2 = apply(
-        &c2.operator(Strategy::CachedWeights, Form::Average),
+        &c2.operator(Strategy::CachedWeights, Form::Average).unwrap(),
         &permute_block(&xd, map, D),
         D,
     );
@@ -962,7 +980,7 @@ fn gaussian_cut_off_on_a_lattice_shell() {
     // Partition of unity holds in both configurations regardless (A1 = 1 is exact per config).
     for cc in [&c, &c2] {
         let y = apply(
-            &cc.operator(Strategy::CachedWeights, Form::Average),
+            &cc.operator(Strategy::CachedWeights, Form::Average).unwrap(),
             &ones,
             1,
         );
@@ -994,7 +1012,7 @@ fn fingerprint<const D: usize>(c: &Configuration<D>) -> Vec<u64> {
             let x = random_block(n, ncols, 23);
             for s in Strategy::ALL {
                 bits.extend(
-                    apply(&c.operator(s, form), &x, ncols)
+                    apply(&c.operator(s, form).unwrap(), &x, ncols)
                         .iter()
                         .map(|v| v.to_bits()),
                 );

@@ -112,7 +112,9 @@ fn kernel_weighted_average_of_xdot_reproduces_v_for_every_strategy() {
         s.solve(&c, &v, &mut x, 2).unwrap();
         for check in [Strategy::OnTheFly, strategy] {
             let mut ax = vec![0.0; v.len()];
-            c.operator(check, Form::Average).apply(&x, &mut ax, 2);
+            c.operator(check, Form::Average)
+                .unwrap()
+                .apply(&x, &mut ax, 2);
             let r = rel_inf(&ax, &v);
             assert!(r <= TOL, "{strategy} checked by {check}: {r:e}");
         }

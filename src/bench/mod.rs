@@ -309,7 +309,7 @@ fn run_case<const D: usize>(
                                 plan.rep_budget,
                                 plan.triad_len,
                             )
-                        });
+                        })?;
                         report.apps.extend(apps.into_iter().map(|mut a| {
                             a.case = case;
                             a
@@ -346,7 +346,7 @@ fn run_case<const D: usize>(
                         plan.rep_budget,
                         plan.triad_len,
                     )
-                });
+                })?;
                 report.apps.extend(apps.into_iter().map(|mut a| {
                     a.case = case;
                     a

@@ -416,10 +416,12 @@ impl Report {
             s,
             "{repeats}`tree`, `lists`, `density`: the configuration's stages timed on their own \
              (`lists` = cell grid + rows, as the configuration builds them; the kd-tree \
-             serves on-the-fly queries); `std step`: the configuration (tree + lists + \
-             density) as a whole, built as every configuration of a step below is, into the \
-             previous one's memory as in a time loop (`Configuration::new_reusing`: only \
-             kiddo's tree is allocated anew; before 2026-12-18, `Configuration::new`); \
+             serves on-the-fly queries only, and since 2026-12-18 08:00 UTC a configuration \
+             builds it on first use, so the steps below no longer include it); `std step`: \
+             the configuration (lists + density; before 2026-12-18 08:00, also the tree) as a \
+             whole, built as every configuration of a step below is, into the previous one's \
+             memory as in a time loop (`Configuration::new_reusing`; before 2026-12-18, \
+             `Configuration::new`); \
              `weights`: S stored as CSR (in the MC step, into the previous run's buffer: \
              `CachedWeights::new_reusing`, as `VelocitySolver` does in a time loop); `pc setup`: factorisation from the weights \
              in place (the shift search from the previous step's shift of the same kind, as in \
@@ -646,9 +648,11 @@ impl Report {
              overhead and the kd-tree's inner nodes not counted): particles = positions + mass \
              + h + density; on the fly = particles + kd-tree (points + u32 items) + its \
              groups and m x buffer; cached \
-             neighbours = that + lists (u32 per pair, offsets); cached weights = its CSR alone \
+             neighbours = particles + lists (u32 per pair, offsets; before 2026-12-18 08:00 \
+             UTC also the kd-tree, which configurations built then); cached weights = its CSR alone \
              (all an application reads); sprs = CSR with usize indices; whole step = everything \
-             alive at once while the step's preconditioner is built (configuration, weights, \
+             alive at once while the step's preconditioner is built (configuration without \
+             the kd-tree since 2026-12-18 08:00, weights, \
              the factor and its scratch, CG workspace, vectors; the factor reads the weights \
              in place, no sprs copy).\n"
         );

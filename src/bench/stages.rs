@@ -388,10 +388,11 @@ pub struct StepResult {
     pub true_residual: f64,
     /// Iterations of the previous step's solve from xdot = v (for comparison).
     pub cold_iterations: usize,
-    /// Wall time of the whole mass-conserving step: configuration (tree, lists, density),
-    /// weights, preconditioner, solve.
+    /// Wall time of the whole mass-conserving step: configuration (lists, density; the
+    /// kd-tree is built on first use, which the step does not make), weights,
+    /// preconditioner, solve.
     pub mc_step_seconds: f64,
-    /// Wall time of a standard step: the configuration (tree, lists, density).
+    /// Wall time of a standard step: the configuration (lists, density).
     pub standard_step_seconds: f64,
     /// The same step with the previous step's preconditioner kept (for the kind the previous
     /// step used: ic1 in 2D, ic0 in 3D up to [`KEPT_3D_MAX_N`]; `None` for the others).
@@ -787,7 +788,8 @@ pub fn probe_vector(len: usize) -> Vec<f64> {
 /// (`sprs::prod::mul_acc_mat_vec_csr`, one column, sequential) on one column. A triad of
 /// `triad_len` entries an array runs between the compute-bound strategies and cached
 /// weights, so that the memory-bound ones are compared with the bandwidth of their moment
-/// ([`AppResult::triad_gbps`]).
+/// ([`AppResult::triad_gbps`]). Errors: a kd-tree that cannot be built (the on-the-fly
+/// operator's).
 pub fn measure_applications<const D: usize>(
     config: &Configuration<D>,
     s: &CachedWeights,
@@ -795,7 +797,7 @@ pub fn measure_applications<const D: usize>(
     reps: usize,
     budget: f64,
     triad_len: usize,
-) -> Vec<AppResult> {
+) -> Result<Vec<AppResult>> {
     let case = Case {
         dim: D,
         n: config.len(),
@@ -821,7 +823,7 @@ pub fn measure_applications<const D: usize>(
         })
     };
     for strategy in [Strategy::OnTheFly, Strategy::CachedNeighbours] {
-        let op = config.operator(strategy, Form::Symmetric);
+        let op = config.operator(strategy, Form::Symmetric)?;
         let r = if strategy == Strategy::OnTheFly {
             if n >= 500_000 {
                 1
@@ -859,7 +861,7 @@ pub fn measure_applications<const D: usize>(
     for a in &mut out {
         a.triad_gbps = Some(triad);
     }
-    out
+    Ok(out)
 }
 
 /// The particle-order experiment on `config` (run on the current pool): its particles
@@ -895,7 +897,7 @@ pub fn measure_order<const D: usize>(
         let c = Configuration::new(particles, *config.domain(), *config.kernel(), Par::Rayon)?;
         let nnz = c.neighbours().nnz();
         let s = CachedWeights::new(&c, Form::Symmetric);
-        let cn = c.operator(Strategy::CachedNeighbours, Form::Symmetric);
+        let cn = c.operator(Strategy::CachedNeighbours, Form::Symmetric)?;
         let triad = crate::bench::triad::triad(triad_len, 3, budget, threads).gbytes_per_second;
         let ops: [(&str, &dyn LinearOperator); 2] =
             [("cached-weights", &s), ("cached-neighbours", &*cn)];
@@ -943,12 +945,13 @@ impl MemoryRow {
 /// - particles: positions 8 D, mass 8, h 8, density 8 per particle;
 /// - `on-the-fly`: particles + kd-tree (8 D + 4 per particle) + the operator's groups
 ///   (12 + 8 D per particle) and its m x buffer (8 D per particle, the D columns);
-/// - `cached-neighbours`: on-the-fly + lists (8 per offset, 4 per nnz);
+/// - `cached-neighbours`: particles + lists (8 per offset, 4 per nnz; the kd-tree is built
+///   only for on-the-fly operators);
 /// - `cached-weights`: its own CSR (8 per offset, 12 per nnz) only: an application needs
 ///   nothing else;
 /// - `sprs-spmv`: 8 per offset, 16 per nnz;
 /// - step peak: everything alive at once during the preconditioner build: the configuration
-///   (particles, tree, lists), the weights, the factor `pc` (named, with `factor_nnz` stored
+///   (particles, lists), the weights, the factor `pc` (named, with `factor_nnz` stored
 ///   entries: 8 per offset, 12 per entry, the same again for the values of a failed shift
 ///   attempt, 8 per row of scatter), the CG workspace (4 blocks of N D) and the vectors v, x,
 ///   b, weights. The weights add only their values (8 per nnz) to the lists (they share
@@ -974,12 +977,13 @@ pub fn memory_rows(
             "on-the-fly",
             particles + tree + n * (12 + 8 * d) + 8 * d * n,
         ),
-        ("cached-neighbours", particles + tree + lists),
+        // The kd-tree is built only for on-the-fly operators (`Configuration::search`).
+        ("cached-neighbours", particles + lists),
         ("cached-weights", weights_bytes),
         ("sprs-spmv", sprs),
         (
             step.as_str(),
-            particles + tree + lists + 8 * nnz + factor + workspace + vectors,
+            particles + lists + 8 * nnz + factor + workspace + vectors,
         ),
     ];
     rows.into_iter()

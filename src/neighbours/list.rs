@@ -26,18 +26,19 @@ pub(crate) struct ListBuffers {
     indices: Vec<u32>,
 }
 
-/// One chunk of rows: its counts and indices, and the scratch of its build.
+/// One chunk of rows: its rows' indices, and the scratch of its build.
 #[derive(Debug, Default)]
 struct ChunkBuffers {
-    counts: Vec<usize>,
+    /// The rows, in the order they were built: row order, or by candidate key.
     idx: Vec<u32>,
+    /// Each row's (start, length) in `idx`, in row order.
+    spans: Vec<(usize, usize)>,
+    /// Whether `idx` holds the rows in row order.
+    in_order: bool,
     cand: Vec<u32>,
     d2: Vec<f64>,
     /// The rows by candidate key: key * ROW_CHUNK + row within the chunk, sorted.
     keys: Vec<u64>,
-    /// The rows in the order they were built (by key), and each row's (start, length) there.
-    built: Vec<u32>,
-    spans: Vec<(usize, usize)>,
 }
 
 /// Rows sharing a candidate key are built from one query, sorted once, when at least this
@@ -100,13 +101,36 @@ impl NeighbourList {
         offsets.reserve(n + 1);
         offsets.push(0);
         for p in parts {
-            for c in &p.counts {
-                offsets.push(offsets.last().unwrap() + c);
+            for &(_, len) in &p.spans {
+                offsets.push(offsets.last().unwrap() + len);
             }
         }
-        // Joined in parallel: the page faults of a fresh array are shared by the threads.
+        // Joined in parallel (the page faults of a fresh array are shared by the threads),
+        // each chunk's rows put in row order as they are copied.
         let mut indices = std::mem::take(&mut bufs.indices);
-        crate::par::concat_into(par, parts.iter().map(|p| &p.idx[..]), total, &mut indices);
+        indices.resize(total, 0);
+        let mut dst: Vec<(&mut [u32], &ChunkBuffers)> = Vec::with_capacity(chunks);
+        let mut rest = &mut indices[..];
+        for p in parts {
+            let (d, tail) = rest.split_at_mut(p.idx.len());
+            dst.push((d, p));
+            rest = tail;
+        }
+        let copy = |(d, p): (&mut [u32], &ChunkBuffers)| {
+            if p.in_order {
+                d.copy_from_slice(&p.idx);
+            } else {
+                let mut at = 0;
+                for &(start, len) in &p.spans {
+                    d[at..at + len].copy_from_slice(&p.idx[start..start + len]);
+                    at += len;
+                }
+            }
+        };
+        match par {
+            Par::Seq => dst.into_iter().for_each(copy),
+            Par::Rayon => dst.into_par_iter().for_each(copy),
+        }
         NeighbourList {
             offsets: Arc::new(offsets),
             indices: Arc::new(indices),
@@ -184,9 +208,10 @@ crate::simd::multiversion! {
 }
 
 /// Candidates of each row from `search`, kept by [`interacts`], sorted. Where the search
-/// has candidate keys ([`NeighbourSearch::candidate_key`]: a cell grid's cells), the rows of
-/// the chunk are grouped by key, and a group's candidates are queried, sorted and freed of
-/// repeats once; each row then keeps its own in that order, already sorted. Either way a row
+/// has candidate keys ([`NeighbourSearch::candidate_key`]: a cell grid's cells) and most rows
+/// of the chunk share theirs with others, the rows are grouped by key, and a group's
+/// candidates are queried, sorted and freed of repeats once; each row then keeps its own in
+/// that order, already sorted. Either way a row
 /// holds exactly the candidates that pass the predicate, ascending, once each.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -202,41 +227,53 @@ fn build_body<const WIDE: bool, const D: usize>(
 ) {
     let x = particles.positions();
     let ChunkBuffers {
-        counts,
         idx,
+        spans,
+        in_order,
         cand,
         d2,
         keys,
-        built,
-        spans,
     } = buf;
-    counts.clear();
     idx.clear();
+    spans.clear();
     keys.clear();
     let chunk = ROW_CHUNK as u64;
+    // Consecutive rows with one key: many in a spatial order, next to none in a random one.
+    let mut repeats = 0;
     let keyed = (lo..hi).all(|i| {
         match search
             .candidate_key(&x[i], radius)
             .and_then(|k| k.checked_mul(chunk))
         {
             Some(k) => {
+                repeats += keys.last().is_some_and(|&l| l / chunk == k / chunk) as usize;
                 keys.push(k + (i - lo) as u64);
                 true
             }
             None => false,
         }
     });
-    if !keyed {
+    // Grouping pays where most rows share their key with others (particles in a spatial
+    // order); in a random order the rows are built alone, in row order.
+    let shared = keyed && 4 * repeats >= keys.len() && {
+        keys.sort_unstable();
+        let (mut rows, mut g) = (0, 0);
+        while g < keys.len() {
+            let e = g + keys[g..].partition_point(|&k| k / chunk == keys[g] / chunk);
+            rows += if e - g >= SHARED_MIN { e - g } else { 0 };
+            g = e;
+        }
+        2 * rows >= keys.len()
+    };
+    *in_order = !shared;
+    if !shared {
         for i in lo..hi {
             let start = idx.len();
             alone::<WIDE, D>(search, particles, domain, kappa, radius, i, cand, d2, idx);
-            counts.push(idx.len() - start);
+            spans.push((start, idx.len() - start));
         }
         return;
     }
-    keys.sort_unstable();
-    built.clear();
-    spans.clear();
     spans.resize(hi - lo, (0, 0));
     let mut g = 0;
     while g < keys.len() {
@@ -245,7 +282,7 @@ fn build_body<const WIDE: bool, const D: usize>(
         let members = keys[g..e].iter().map(|&k| (k % chunk) as usize);
         if e - g < SHARED_MIN {
             for r in members {
-                let start = built.len();
+                let start = idx.len();
                 alone::<WIDE, D>(
                     search,
                     particles,
@@ -255,9 +292,9 @@ fn build_body<const WIDE: bool, const D: usize>(
                     lo + r,
                     cand,
                     d2,
-                    built,
+                    idx,
                 );
-                spans[r] = (start, built.len() - start);
+                spans[r] = (start, idx.len() - start);
             }
         } else {
             cand.clear();
@@ -266,17 +303,12 @@ fn build_body<const WIDE: bool, const D: usize>(
             let len = dedup_sorted(cand);
             cand.truncate(len);
             for r in members {
-                let start = built.len();
-                keep_pairs::<WIDE, D>(particles, domain, kappa, lo + r, cand, d2, built);
-                spans[r] = (start, built.len() - start);
+                let start = idx.len();
+                keep_pairs::<WIDE, D>(particles, domain, kappa, lo + r, cand, d2, idx);
+                spans[r] = (start, idx.len() - start);
             }
         }
         g = e;
-    }
-    // The rows in row order.
-    for &(start, len) in spans.iter() {
-        idx.extend_from_slice(&built[start..start + len]);
-        counts.push(len);
     }
 }
 

@@ -3,7 +3,9 @@ use rayon::prelude::*;
 use super::pair::{dispatch, Shape, Visit};
 use super::{check_shapes, Form, LinearOperator};
 use crate::configuration::Configuration;
+use crate::error::Result;
 use crate::geometry::Domain;
+use crate::neighbours::KdTreeSearch;
 use crate::par::Par;
 use std::sync::Mutex;
 
@@ -30,6 +32,8 @@ use std::sync::Mutex;
 #[derive(Debug)]
 pub struct OnTheFly<'a, const D: usize> {
     config: &'a Configuration<D>,
+    /// The configuration's kd-tree (built by [`OnTheFly::new`] if it was not yet).
+    tree: &'a KdTreeSearch<D>,
     groups: Groups<D>,
     /// m_j x_j of the last application, kept for its allocation.
     mx: Mutex<Vec<f64>>,
@@ -64,14 +68,18 @@ struct Groups<const D: usize> {
 }
 
 impl<'a, const D: usize> OnTheFly<'a, D> {
-    /// The operator of `config` in `form` (bins the particles into groups: O(N)).
-    pub fn new(config: &'a Configuration<D>, form: Form) -> Self {
-        OnTheFly {
+    /// The operator of `config` in `form`: builds the configuration's kd-tree if it was not
+    /// yet, and bins the particles into groups (O(N)).
+    ///
+    /// Errors: a kd-tree that cannot be built ([`Configuration::search`]).
+    pub fn new(config: &'a Configuration<D>, form: Form) -> Result<Self> {
+        Ok(OnTheFly {
             config,
+            tree: config.search()?,
             groups: Groups::new(config, form),
             mx: Mutex::new(Vec::new()),
             pool: Mutex::new(Vec::new()),
-        }
+        })
     }
 }
 
@@ -506,7 +514,7 @@ fn group_body<const WIDE: bool, S: Shape, const D: usize, const K: usize>(
     // The query: every particle within `reach` of a member is a candidate.
     sc.found.clear();
     sc.found_pos.clear();
-    c.search()
+    op.tree
         .for_each_candidate_in_cube(&centre, half_side, |j, p| {
             sc.found.push(j);
             sc.found_pos.push(*p);
@@ -736,7 +744,7 @@ mod tests {
     fn check<const D: usize>(c: &Configuration<D>, what: &str) {
         let n = c.len();
         for form in [Form::Average, Form::Symmetric] {
-            let op = OnTheFly::new(c, form);
+            let op = OnTheFly::new(c, form).unwrap();
             let reference = ReferenceOperator::new(c.particles(), c.domain(), c.kernel(), form);
             for k in 1..=4 {
                 let x = block(n, k);
@@ -815,7 +823,7 @@ mod tests {
         let p = Particles::uniform(pos, 1.0 / 60.0, 0.22).unwrap();
         let kernel = Kernel::new(KernelKind::WendlandC2, 2).unwrap();
         let c = Configuration::new(p, Domain::periodic_unit(), kernel, Par::Seq).unwrap();
-        let op = OnTheFly::new(&c, Form::Average);
+        let op = OnTheFly::new(&c, Form::Average).unwrap();
         assert_eq!(op.groups.len(), c.len());
         check(&c, "tiny box");
     }
@@ -826,7 +834,7 @@ mod tests {
         let p = particles::<2>(5000, 1.0, false, 9);
         let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
         let c = Configuration::new(p, Domain::periodic_unit(), kernel, Par::Seq).unwrap();
-        let op = OnTheFly::new(&c, Form::Symmetric);
+        let op = OnTheFly::new(&c, Form::Symmetric).unwrap();
         let mut seen = vec![false; c.len()];
         for g in 0..op.groups.len() {
             let m = op.groups.members(g);
@@ -854,7 +862,7 @@ mod tests {
                 let c = Configuration::new(p, Domain::periodic_unit(), kernel, par).unwrap();
                 let mut bits = Vec::new();
                 for form in [Form::Average, Form::Symmetric] {
-                    let op = OnTheFly::new(&c, form);
+                    let op = OnTheFly::new(&c, form).unwrap();
                     for k in [1, 2, 4] {
                         let x = block(c.len(), k);
                         for _ in 0..2 {
@@ -878,7 +886,7 @@ mod tests {
         let c = Configuration::new(p, Domain::periodic_unit(), kernel, Par::Rayon).unwrap();
         for form in [Form::Average, Form::Symmetric] {
             let x = block(c.len(), 2);
-            let y = apply(&OnTheFly::new(&c, form), &x, 2);
+            let y = apply(&OnTheFly::new(&c, form).unwrap(), &x, 2);
             let z = apply(&crate::operator::CachedNeighbours::new(&c, form), &x, 2);
             let worst = y
                 .iter()

@@ -223,7 +223,7 @@ pub fn glass<const D: usize>(
     }
     // The reported quality comes from the crate's own configuration (kd-tree lists).
     let config = Configuration::new(unit_box_particles(x, h_factor)?, domain, kernel, par)?;
-    let mut quality = quality_of(&config, iterations, false);
+    let mut quality = quality_of(&config, iterations, false)?;
     quality.converged = quality.max_abs_density_error <= options.tolerance;
     let positions = config.particles().positions().to_vec();
     Ok((positions, quality))
@@ -387,24 +387,24 @@ fn quality_of<const D: usize>(
     config: &Configuration<D>,
     iterations: usize,
     converged: bool,
-) -> GlassQuality {
+) -> Result<GlassQuality> {
     let n = config.len();
     let rho = config.density();
     let max_abs = rho.iter().map(|r| (r - 1.0).abs()).fold(0.0, f64::max);
     let mean_abs = rho.iter().map(|r| (r - 1.0).abs()).sum::<f64>() / n as f64;
-    let nn = nearest_neighbour_distances(config);
+    let nn = nearest_neighbour_distances(config)?;
     let spacing = (config.domain().volume() / n as f64).powf(1.0 / D as f64);
     let min = nn.iter().copied().fold(f64::INFINITY, f64::min);
     let mean = nn.iter().sum::<f64>() / n as f64;
     let var = nn.iter().map(|d| (d - mean) * (d - mean)).sum::<f64>() / n as f64;
-    GlassQuality {
+    Ok(GlassQuality {
         max_abs_density_error: max_abs,
         mean_abs_density_error: mean_abs,
         min_separation_over_spacing: min / spacing,
         nearest_neighbour_spread: var.sqrt() / mean,
         iterations,
         converged,
-    }
+    })
 }
 
 /// The quality of an arrangement of positions in the periodic unit box (masses 1/N,
@@ -422,16 +422,18 @@ pub fn glass_quality<const D: usize>(
         Kernel::new(kernel_kind, D)?,
         par,
     )?;
-    Ok(quality_of(&config, 0, false))
+    quality_of(&config, 0, false)
 }
 
 /// Distance from each particle to its nearest other particle (minimum image; for a single
-/// particle, its nearest periodic image).
-fn nearest_neighbour_distances<const D: usize>(config: &Configuration<D>) -> Vec<f64> {
+/// particle, its nearest periodic image). The kd-tree is built only when a particle has no
+/// other within the support.
+fn nearest_neighbour_distances<const D: usize>(config: &Configuration<D>) -> Result<Vec<f64>> {
     let x = config.particles().positions();
     let domain = config.domain();
     let lists = config.neighbours();
-    let search = config.search();
+    let lonely = (0..config.len()).any(|i| lists.row(i).len() < 2);
+    let search = if lonely { Some(config.search()?) } else { None };
     let n = config.len();
     let lmin = domain
         .lengths()
@@ -452,6 +454,7 @@ fn nearest_neighbour_distances<const D: usize>(config: &Configuration<D>) -> Vec
         while !d2.is_finite() && r < 0.5 * lmin {
             r = (2.0 * r).min(0.499 * lmin);
             let mut c = Vec::new();
+            let search = search.expect("built for rows without another particle");
             search.for_each_candidate(&x[i], r, &mut |j| c.push(j as usize));
             d2 = best(&mut c.into_iter());
             if r >= 0.499 * lmin {
@@ -460,5 +463,5 @@ fn nearest_neighbour_distances<const D: usize>(config: &Configuration<D>) -> Vec
         }
         o[0] = if d2.is_finite() { d2.sqrt() } else { lmin };
     });
-    out
+    Ok(out)
 }

@@ -500,7 +500,7 @@ fn output<const D: usize>(
     if kind == SchemeKind::MassConserving {
         let mut ax = vec![0.0; xdot.len()];
         config
-            .operator(Strategy::OnTheFly, Form::Average)
+            .operator(Strategy::OnTheFly, Form::Average)?
             .apply(&xdot, &mut ax, D);
         let num = ax
             .iter()

@@ -192,7 +192,7 @@ impl VelocitySolver {
                 xdot,
                 ncols,
                 &mut stats,
-            );
+            )?;
             // A factorisation has no tolerance to miss; it fails only by producing non-finite
             // values (a singular matrix).
             return if stats.true_residual.is_finite() && xdot.iter().all(|x| x.is_finite()) {
@@ -259,7 +259,7 @@ impl VelocitySolver {
         let op: &dyn LinearOperator = match &weights {
             Some(w) if self.cfg.strategy == Strategy::CachedWeights => w,
             _ => {
-                other = config.operator(self.cfg.strategy, form);
+                other = config.operator(self.cfg.strategy, form)?;
                 &*other
             }
         };
@@ -299,7 +299,7 @@ impl VelocitySolver {
                 xdot,
                 ncols,
                 stats,
-            );
+            )?;
             let tol = self.cfg.options.rtol;
             let worst = stats.true_residual.max(stats.true_residual_inf);
             let retry =
@@ -445,7 +445,7 @@ fn measure<const D: usize>(
     xdot: &[f64],
     k: usize,
     stats: &mut SolveStats,
-) {
+) -> Result<()> {
     let n = config.len();
     check.resize(n * k, 0.0);
     // Cached weights would store A's coefficients afresh (nnz values allocated, then used
@@ -454,7 +454,8 @@ fn measure<const D: usize>(
         Strategy::CachedWeights => Strategy::CachedNeighbours,
         s => s,
     };
-    let a = config.operator(strategy, Form::Average);
+    // Fails only where an on-the-fly operator cannot get its kd-tree.
+    let a = config.operator(strategy, Form::Average)?;
     a.apply(xdot, check, k);
     stats.operator_applications += 1;
     for_each_row(par, check, k, |i, row| {
@@ -485,6 +486,7 @@ fn measure<const D: usize>(
     }
     stats.true_residual = two;
     stats.true_residual_inf = inf;
+    Ok(())
 }
 
 /// Folds the statistics of an earlier attempt into the latest one.

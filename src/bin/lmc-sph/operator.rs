@@ -65,7 +65,7 @@ fn run_dim<const D: usize>(args: &OperatorArgs) -> std::result::Result<(), Failu
     let nnz = c.neighbours().nnz();
 
     // Row sums of A: max |A 1 - 1|.
-    let a = c.operator(Strategy::CachedWeights, Form::Average);
+    let a = c.operator(Strategy::CachedWeights, Form::Average)?;
     let mut ones_out = vec![0.0; n];
     a.apply(&vec![1.0; n], &mut ones_out, 1);
     let row_dev = ones_out.iter().map(|r| (r - 1.0).abs()).fold(0.0, f64::max);
@@ -100,7 +100,7 @@ fn run_dim<const D: usize>(args: &OperatorArgs) -> std::result::Result<(), Failu
     );
     println!("timings (s):");
     println!(
-        "  configuration (tree + lists + density)  {:.6}",
+        "  configuration (lists + density)         {:.6}",
         built.build_seconds
     );
     println!("  kd-tree build                           {tree_s:.6}");
@@ -113,7 +113,7 @@ fn run_dim<const D: usize>(args: &OperatorArgs) -> std::result::Result<(), Failu
     println!("  one application of A to {D} columns (best of 3):");
     for strategy in Strategy::ALL {
         let t = Instant::now();
-        let op = c.operator(strategy, Form::Average);
+        let op = c.operator(strategy, Form::Average)?;
         let setup = t.elapsed().as_secs_f64();
         let apply = best_of(3, || op.apply(&x, &mut y, D));
         println!(
