@@ -6,7 +6,7 @@
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
 use crate::kernel::Kernel;
-use crate::neighbours::{CellList, KdTreeSearch, ListBuffers, NeighbourList};
+use crate::neighbours::{CellList, CellStorage, KdTreeSearch, ListBuffers, NeighbourList};
 use crate::operator::pair::{dispatch, PairFactors, Shape, Visit};
 use crate::operator::{
     assemble, CachedNeighbours, CachedWeights, Form, LinearOperator, OnTheFly, Strategy,
@@ -21,7 +21,7 @@ use std::sync::OnceLock;
 /// the density's. Empty at first.
 #[derive(Debug, Default)]
 pub struct ConfigurationBuffers {
-    cells: (Vec<u32>, Vec<u32>),
+    cells: CellStorage,
     lists: ListBuffers,
     factors: (Vec<f64>, Vec<f64>),
     density: Vec<f64>,
@@ -116,7 +116,7 @@ impl<const D: usize> Configuration<D> {
         // for on-the-fly queries to build.
         let radius = kernel.support_over_h() * particles.h_max();
         let storage = std::mem::take(&mut bufs.cells);
-        let cells = CellList::new_reusing(particles.positions(), &domain, radius, storage)?;
+        let cells = CellList::new_reusing(particles.positions(), &domain, radius, par, storage)?;
         let neighbours = NeighbourList::build_reusing(
             &cells,
             &particles,

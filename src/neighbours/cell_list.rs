@@ -1,6 +1,9 @@
+use rayon::prelude::*;
+
 use super::NeighbourSearch;
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
+use crate::par::Par;
 
 /// Relative slack on the query radius (see the kd-tree's).
 const RADIUS_SLACK: f64 = 1e-9;
@@ -37,22 +40,58 @@ pub struct CellList<const D: usize> {
     /// `items[starts[c]..starts[c + 1]]`: the particles of cell c (row-major cell index).
     starts: Vec<u32>,
     items: Vec<u32>,
+    /// Scratch of a parallel build: per part of the particles, its count, then its cursor,
+    /// in each cell (kept for the next build).
+    part_counts: Vec<u32>,
+}
+
+/// The arrays of a [`CellList`], kept from one build for the next.
+#[derive(Debug, Default)]
+pub(crate) struct CellStorage {
+    starts: Vec<u32>,
+    items: Vec<u32>,
+    part_counts: Vec<u32>,
+}
+
+/// Particles per part of a parallel build at least (fewer: one part, sequential).
+const MIN_PART: usize = 1 << 16;
+
+/// A pointer that rayon's tasks may share: each writes entries no other writes.
+#[derive(Clone, Copy)]
+struct SharedMut(*mut u32);
+// SAFETY: used only to write disjoint entries of one slice from several threads, while the
+// slice is borrowed mutably by the caller.
+unsafe impl Send for SharedMut {}
+unsafe impl Sync for SharedMut {}
+
+impl SharedMut {
+    /// The pointer (a method, so that a closure captures the whole wrapper, not the field).
+    fn get(self) -> *mut u32 {
+        self.0
+    }
 }
 
 impl<const D: usize> CellList<D> {
     /// Bins `positions` (inside `[0, L)` on periodic axes, finite elsewhere) into cells at
     /// least `radius` wide.
     pub fn new(positions: &[[f64; D]], domain: &Domain<D>, radius: f64) -> Result<Self> {
-        Self::new_reusing(positions, domain, radius, Default::default())
+        Self::new_reusing(positions, domain, radius, Par::Seq, Default::default())
     }
 
-    /// [`CellList::new`] into the arrays of an earlier grid ([`CellList::into_storage`]).
+    /// [`CellList::new`] into the arrays of an earlier grid ([`CellList::into_storage`]),
+    /// binned in parallel for [`Par::Rayon`] (the same grid: the binning is a stable sort).
     pub(crate) fn new_reusing(
         positions: &[[f64; D]],
         domain: &Domain<D>,
         radius: f64,
-        (mut starts, mut items): (Vec<u32>, Vec<u32>),
+        par: Par,
+        storage: CellStorage,
     ) -> Result<Self> {
+        let CellStorage {
+            mut starts,
+            mut items,
+            mut part_counts,
+        } = storage;
         if !(radius > 0.0 && radius.is_finite()) {
             return Err(Error::invalid(
                 "radius",
@@ -129,36 +168,92 @@ impl<const D: usize> CellList<D> {
             dims,
             starts: Vec::new(),
             items: Vec::new(),
+            part_counts: Vec::new(),
         };
-        // Counting sort by cell: stable, so each cell lists its particles in index order.
-        // `starts[c]` serves as cell c's cursor while placing, which leaves it at the start of
-        // cell c + 1; one shift restores it (no other array of N or of the cells).
+        // Counting sort by cell: stable, so each cell lists its particles in index order,
+        // and the result is the same however the particles are split into parts.
         let ncells: usize = dims.iter().product();
+        let n = positions.len();
+        let parts = match par {
+            Par::Seq => 1,
+            Par::Rayon => rayon::current_num_threads().min(n / MIN_PART).max(1),
+        };
         starts.clear();
         starts.resize(ncells + 1, 0);
-        for p in positions {
-            starts[grid.cell_of(p) + 1] += 1;
-        }
-        for c in 0..ncells {
-            starts[c + 1] += starts[c];
-        }
         items.clear();
-        items.resize(positions.len(), 0);
-        for (i, p) in positions.iter().enumerate() {
-            let c = grid.cell_of(p);
-            items[starts[c] as usize] = i as u32;
-            starts[c] += 1;
+        items.resize(n, 0);
+        if parts == 1 {
+            // `starts[c]` serves as cell c's cursor while placing, which leaves it at the
+            // start of cell c + 1; one shift restores it (no other array of N or of the cells).
+            for p in positions {
+                starts[grid.cell_of(p) + 1] += 1;
+            }
+            for c in 0..ncells {
+                starts[c + 1] += starts[c];
+            }
+            for (i, p) in positions.iter().enumerate() {
+                let c = grid.cell_of(p);
+                items[starts[c] as usize] = i as u32;
+                starts[c] += 1;
+            }
+            starts.copy_within(0..ncells, 1);
+            starts[0] = 0;
+        } else {
+            // Each part counts its particles per cell, the counts become each part's cursor
+            // in each cell (cell by cell, part by part: the stable order), and the parts place
+            // their particles at their cursors.
+            let len = n.div_ceil(parts);
+            part_counts.clear();
+            part_counts.resize(parts * ncells, 0);
+            let g = &grid;
+            positions
+                .par_chunks(len)
+                .zip(part_counts.par_chunks_mut(ncells))
+                .for_each(|(pos, counts)| {
+                    for p in pos {
+                        counts[g.cell_of(p)] += 1;
+                    }
+                });
+            let mut at = 0u32;
+            for c in 0..ncells {
+                starts[c] = at;
+                for q in 0..parts {
+                    let k = q * ncells + c;
+                    let count = part_counts[k];
+                    part_counts[k] = at;
+                    at += count;
+                }
+            }
+            starts[ncells] = at;
+            let out = SharedMut(items.as_mut_ptr());
+            positions
+                .par_chunks(len)
+                .zip(part_counts.par_chunks_mut(ncells))
+                .enumerate()
+                .for_each(|(q, (pos, cursor))| {
+                    for (k, p) in pos.iter().enumerate() {
+                        let c = g.cell_of(p);
+                        // SAFETY: the cursors of all parts and cells cover 0..n once each
+                        // (a prefix sum of the counts), so every entry is written by one part
+                        // only, and `items` (length n) outlives the loop.
+                        unsafe { *out.get().add(cursor[c] as usize) = (q * len + k) as u32 };
+                        cursor[c] += 1;
+                    }
+                });
         }
-        starts.copy_within(0..ncells, 1);
-        starts[0] = 0;
         grid.starts = starts;
         grid.items = items;
+        grid.part_counts = part_counts;
         Ok(grid)
     }
 
-    /// The grid's two arrays, for [`CellList::new_reusing`].
-    pub(crate) fn into_storage(self) -> (Vec<u32>, Vec<u32>) {
-        (self.starts, self.items)
+    /// The grid's arrays, for [`CellList::new_reusing`].
+    pub(crate) fn into_storage(self) -> CellStorage {
+        CellStorage {
+            starts: self.starts,
+            items: self.items,
+            part_counts: self.part_counts,
+        }
     }
 
     /// The cell coordinate of `x` on axis `k`, not wrapped or clamped.
@@ -262,6 +357,37 @@ impl<const D: usize> CellList<D> {
             }
             let (a, b) = (self.starts[cell] as usize, self.starts[cell + 1] as usize);
             f(&self.items[a..b]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problems::{arrange, Arrangement};
+
+    /// The parallel binning gives the sequential grid exactly (cells in the same stable
+    /// order) for 1 to 4 parts, in a periodic and an open box, and with reused arrays.
+    #[test]
+    fn parallel_binning_equals_sequential() {
+        let pos = arrange::<2>(Arrangement::Random, 300_000, 9).unwrap();
+        for periodic in [[true, true], [false, true]] {
+            let domain = Domain::new([1.0, 1.0], periodic).unwrap();
+            let seq = CellList::new(&pos, &domain, 0.004).unwrap();
+            let mut storage = CellStorage::default();
+            for threads in 1..=4 {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let par = pool
+                    .install(|| CellList::new_reusing(&pos, &domain, 0.004, Par::Rayon, storage))
+                    .unwrap();
+                assert_eq!(par.starts, seq.starts, "{threads} threads");
+                assert_eq!(par.items, seq.items, "{threads} threads");
+                assert_eq!(par.dims, seq.dims);
+                storage = par.into_storage();
+            }
         }
     }
 }

@@ -12,6 +12,7 @@ mod order;
 
 pub use brute_force::BruteForce;
 pub use cell_list::CellList;
+pub(crate) use cell_list::CellStorage;
 pub use kdtree::KdTreeSearch;
 pub(crate) use list::ListBuffers;
 pub use list::NeighbourList;
