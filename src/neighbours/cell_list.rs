@@ -40,8 +40,8 @@ pub struct CellList<const D: usize> {
     /// `items[starts[c]..starts[c + 1]]`: the particles of cell c (row-major cell index).
     starts: Vec<u32>,
     items: Vec<u32>,
-    /// Scratch of a parallel build: per part of the particles, its count, then its cursor,
-    /// in each cell (kept for the next build).
+    /// Scratch of the build: per part of the particles, its count, then its cursor, in each
+    /// cell (kept for the next build).
     part_counts: Vec<u32>,
 }
 
@@ -53,7 +53,7 @@ pub(crate) struct CellStorage {
     part_counts: Vec<u32>,
 }
 
-/// Particles per part of a parallel build at least (fewer: one part, sequential).
+/// Particles per part of a parallel build at least (fewer: one part).
 const MIN_PART: usize = 1 << 16;
 
 /// A pointer that rayon's tasks may share: each writes entries no other writes.
@@ -171,75 +171,72 @@ impl<const D: usize> CellList<D> {
             part_counts: Vec::new(),
         };
         // Counting sort by cell: stable, so each cell lists its particles in index order,
-        // and the result is the same however the particles are split into parts.
+        // and the result is the same however the particles are split into parts. Each part
+        // counts its particles per cell, the counts become each part's cursor in each cell
+        // (cell by cell, part by part: the stable order), and the parts place their
+        // particles at their cursors.
         let ncells: usize = dims.iter().product();
         let n = positions.len();
         let parts = match par {
             Par::Seq => 1,
             Par::Rayon => rayon::current_num_threads().min(n / MIN_PART).max(1),
         };
-        starts.clear();
-        starts.resize(ncells + 1, 0);
-        items.clear();
-        items.resize(n, 0);
-        if parts == 1 {
-            // `starts[c]` serves as cell c's cursor while placing, which leaves it at the
-            // start of cell c + 1; one shift restores it (no other array of N or of the cells).
-            for p in positions {
-                starts[grid.cell_of(p) + 1] += 1;
+        let len = n.div_ceil(parts).max(1);
+        part_counts.clear();
+        part_counts.resize(parts * ncells, 0);
+        let g = &grid;
+        let count = |(pos, counts): (&[[f64; D]], &mut [u32])| {
+            for p in pos {
+                counts[g.cell_of(p)] += 1;
             }
-            for c in 0..ncells {
-                starts[c + 1] += starts[c];
-            }
-            for (i, p) in positions.iter().enumerate() {
-                let c = grid.cell_of(p);
-                items[starts[c] as usize] = i as u32;
-                starts[c] += 1;
-            }
-            starts.copy_within(0..ncells, 1);
-            starts[0] = 0;
-        } else {
-            // Each part counts its particles per cell, the counts become each part's cursor
-            // in each cell (cell by cell, part by part: the stable order), and the parts place
-            // their particles at their cursors.
-            let len = n.div_ceil(parts);
-            part_counts.clear();
-            part_counts.resize(parts * ncells, 0);
-            let g = &grid;
-            positions
+        };
+        match par {
+            Par::Seq => positions
+                .chunks(len)
+                .zip(part_counts.chunks_mut(ncells))
+                .for_each(count),
+            Par::Rayon => positions
                 .par_chunks(len)
                 .zip(part_counts.par_chunks_mut(ncells))
-                .for_each(|(pos, counts)| {
-                    for p in pos {
-                        counts[g.cell_of(p)] += 1;
-                    }
-                });
-            let mut at = 0u32;
-            for c in 0..ncells {
-                starts[c] = at;
-                for q in 0..parts {
-                    let k = q * ncells + c;
-                    let count = part_counts[k];
-                    part_counts[k] = at;
-                    at += count;
-                }
+                .for_each(count),
+        }
+        starts.clear();
+        starts.resize(ncells + 1, 0);
+        let mut at = 0u32;
+        for c in 0..ncells {
+            starts[c] = at;
+            for q in 0..parts {
+                let k = q * ncells + c;
+                let count = part_counts[k];
+                part_counts[k] = at;
+                at += count;
             }
-            starts[ncells] = at;
-            let out = SharedMut(items.as_mut_ptr());
-            positions
+        }
+        starts[ncells] = at;
+        items.clear();
+        items.resize(n, 0);
+        let out = SharedMut(items.as_mut_ptr());
+        let place = |(q, (pos, cursor)): (usize, (&[[f64; D]], &mut [u32]))| {
+            for (k, p) in pos.iter().enumerate() {
+                let c = g.cell_of(p);
+                // SAFETY: the cursors of all parts and cells cover 0..n once each (a
+                // prefix sum of the counts), so every entry is written by one part only,
+                // and `items` (length n) outlives the loop.
+                unsafe { *out.get().add(cursor[c] as usize) = (q * len + k) as u32 };
+                cursor[c] += 1;
+            }
+        };
+        match par {
+            Par::Seq => positions
+                .chunks(len)
+                .zip(part_counts.chunks_mut(ncells))
+                .enumerate()
+                .for_each(place),
+            Par::Rayon => positions
                 .par_chunks(len)
                 .zip(part_counts.par_chunks_mut(ncells))
                 .enumerate()
-                .for_each(|(q, (pos, cursor))| {
-                    for (k, p) in pos.iter().enumerate() {
-                        let c = g.cell_of(p);
-                        // SAFETY: the cursors of all parts and cells cover 0..n once each
-                        // (a prefix sum of the counts), so every entry is written by one part
-                        // only, and `items` (length n) outlives the loop.
-                        unsafe { *out.get().add(cursor[c] as usize) = (q * len + k) as u32 };
-                        cursor[c] += 1;
-                    }
-                });
+                .for_each(place),
         }
         grid.starts = starts;
         grid.items = items;
