@@ -79,9 +79,8 @@ impl<const D: usize> Configuration<D> {
     /// ([`Configuration::into_buffers`]): the cell grid's, the neighbour lists', the kernel
     /// factors' and the density's arrays. A time loop that hands each configuration back
     /// asks the allocator for nothing but what grows (and, where an on-the-fly operator is
-    /// built, for the kd-tree: kiddo builds it anew). The
-    /// same configuration, bit for bit, whatever the buffers held; on error `bufs` may be
-    /// left emptier, never wrong.
+    /// built, for the kd-tree: kiddo builds it anew). The same configuration, bit for bit,
+    /// whatever the buffers held; on error `bufs` may be left emptier, never wrong.
     pub fn new_reusing(
         mut particles: Particles<D>,
         domain: Domain<D>,

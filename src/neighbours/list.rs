@@ -211,8 +211,8 @@ crate::simd::multiversion! {
 /// has candidate keys ([`NeighbourSearch::candidate_key`]: a cell grid's cells) and most rows
 /// of the chunk share theirs with others, the rows are grouped by key, and a group's
 /// candidates are queried, sorted and freed of repeats once; each row then keeps its own in
-/// that order, already sorted. Either way a row
-/// holds exactly the candidates that pass the predicate, ascending, once each.
+/// that order, already sorted. Either way a row holds exactly the candidates that pass the
+/// predicate, ascending, once each.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn build_body<const WIDE: bool, const D: usize>(
