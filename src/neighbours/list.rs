@@ -257,12 +257,10 @@ fn build_body<const WIDE: bool, const D: usize>(
     // order); in a random order the rows are built alone, in row order.
     let shared = keyed && 4 * repeats >= keys.len() && {
         keys.sort_unstable();
-        let (mut rows, mut g) = (0, 0);
-        while g < keys.len() {
-            let e = g + keys[g..].partition_point(|&k| k / chunk == keys[g] / chunk);
-            rows += if e - g >= SHARED_MIN { e - g } else { 0 };
-            g = e;
-        }
+        let rows: usize = key_groups(keys, chunk)
+            .map(|g| g.len())
+            .filter(|&len| len >= SHARED_MIN)
+            .sum();
         2 * rows >= keys.len()
     };
     *in_order = !shared;
@@ -275,12 +273,11 @@ fn build_body<const WIDE: bool, const D: usize>(
         return;
     }
     spans.resize(hi - lo, (0, 0));
-    let mut g = 0;
-    while g < keys.len() {
-        let key = keys[g] / chunk;
-        let e = g + keys[g..].partition_point(|&k| k / chunk == key);
-        let members = keys[g..e].iter().map(|&k| (k % chunk) as usize);
-        if e - g < SHARED_MIN {
+    for group in key_groups(keys, chunk) {
+        let first = (keys[group.start] % chunk) as usize;
+        let shared_list = group.len() >= SHARED_MIN;
+        let members = keys[group].iter().map(|&k| (k % chunk) as usize);
+        if !shared_list {
             for r in members {
                 let start = idx.len();
                 alone::<WIDE, D>(
@@ -298,7 +295,7 @@ fn build_body<const WIDE: bool, const D: usize>(
             }
         } else {
             cand.clear();
-            search.candidates_into(&x[lo + (keys[g] % chunk) as usize], radius, cand);
+            search.candidates_into(&x[lo + first], radius, cand);
             cand.sort_unstable();
             let len = dedup_sorted(cand);
             cand.truncate(len);
@@ -308,8 +305,18 @@ fn build_body<const WIDE: bool, const D: usize>(
                 spans[r] = (start, idx.len() - start);
             }
         }
-        g = e;
     }
+}
+
+/// The runs of equal key in sorted `keys` (each entry key * `chunk` + row), as index ranges.
+fn key_groups(keys: &[u64], chunk: u64) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+    let mut g = 0;
+    std::iter::from_fn(move || {
+        let key = keys.get(g)? / chunk;
+        let start = g;
+        g += keys[g..].partition_point(|&k| k / chunk == key);
+        Some(start..g)
+    })
 }
 
 /// Appends row i to `out` from its own query: its candidates kept, then sorted (no closure:
