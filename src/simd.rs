@@ -32,6 +32,73 @@ fn detected() -> bool {
     false
 }
 
+/// How far ahead of a row the CSR-like sweeps prefetch their index and value streams, in
+/// entries: about 4 KB of f64 values. On the Intel Xeon VM of 2026-12-18 the hardware
+/// prefetcher alone left the cached-weights product at 23.5 ms (2D 1e6, two columns, two
+/// threads); asking for the lines 512 entries ahead made it 15.3 ms, near the 13.6 ms of a
+/// bare read of the same arrays.
+pub(crate) const PREFETCH_AHEAD: usize = 512;
+
+/// Asks for the cache line of `v[at]` (a hint: nothing happens where `at` is out of range or
+/// the target has no prefetch).
+#[inline(always)]
+pub(crate) fn prefetch<T>(v: &[T], at: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if at < v.len() {
+        // SAFETY: SSE is part of x86-64; a prefetch reads nothing and cannot fault, and the
+        // address is inside `v`.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                v.as_ptr().add(at) as *const i8,
+            )
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (v, at);
+}
+
+/// Asks for the cache lines of `v[start + PREFETCH_AHEAD .. end + PREFETCH_AHEAD]`: called
+/// for consecutive ranges (the rows of a CSR array, in order), it asks for every line of the
+/// stream once or twice, [`PREFETCH_AHEAD`] entries before the sweep reaches it.
+#[inline(always)]
+pub(crate) fn prefetch_ahead<T>(v: &[T], start: usize, end: usize) {
+    let shifted = (start + PREFETCH_AHEAD, end + PREFETCH_AHEAD);
+    every_line(v.len(), shifted, line_entries::<T>(), |at| prefetch(v, at));
+}
+
+/// [`prefetch_ahead`] for a sweep that walks its rows backwards: the lines of
+/// `v[start - PREFETCH_AHEAD .. end - PREFETCH_AHEAD]`.
+#[inline(always)]
+pub(crate) fn prefetch_behind<T>(v: &[T], start: usize, end: usize) {
+    let shifted = (
+        start.saturating_sub(PREFETCH_AHEAD),
+        end.saturating_sub(PREFETCH_AHEAD),
+    );
+    every_line(v.len(), shifted, line_entries::<T>(), |at| prefetch(v, at));
+}
+
+/// Entries of `T` in a 64-byte cache line (at least one).
+const fn line_entries<T>() -> usize {
+    let size = std::mem::size_of::<T>();
+    if size == 0 || size >= 64 {
+        1
+    } else {
+        64 / size
+    }
+}
+
+/// `f(at)` for at = start, start + step, ... below `end` and `len`: one entry of each line
+/// the range touches, but for a last partial line that the next range's first entry shares.
+#[inline(always)]
+fn every_line(len: usize, (start, end): (usize, usize), step: usize, mut f: impl FnMut(usize)) {
+    let stop = end.min(len);
+    let mut at = start;
+    while at < stop {
+        f(at);
+        at += step;
+    }
+}
+
 /// Defines `$wide`, an AVX2 build of the generic function `$body` (same signature but for a
 /// leading `const WIDE: bool`, true there, so the body may call AVX2-only helpers such as
 /// [`row_q2_avx2`]), and `$pick(wide, ..)`, which calls `$wide` when `wide` is true and the
@@ -383,4 +450,52 @@ pub(crate) fn row_distance_sq<const WIDE: bool, const D: usize>(
         return;
     }
     row_q2(domain, xi, pos, row, 1.0, out);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows of varying length walked forwards (and backwards) ask for every cache line of
+    /// the shifted stream, whatever the array's alignment to the lines: each entry in
+    /// [PREFETCH_AHEAD, len) (and [0, len - PREFETCH_AHEAD)) shares its line with an entry
+    /// asked for, but for the stream's last line. A stride of a line and one entry, or
+    /// ranges not shifted alike at both ends, leave lines out.
+    #[test]
+    fn consecutive_rows_ask_for_every_line() {
+        let step = line_entries::<f64>();
+        assert_eq!(
+            (step, line_entries::<u32>(), line_entries::<[u8; 100]>()),
+            (8, 16, 1)
+        );
+        let lengths = [0, 1, 3, 7, 8, 9, 15, 16, 17, 28, 31, 64, 113];
+        let mut bounds = vec![0];
+        for k in 0..400 {
+            bounds.push(bounds[k] + lengths[(k * 7) % lengths.len()]);
+        }
+        let len = bounds[bounds.len() - 1];
+        for misalign in 0..step {
+            let line = |at: usize| (at + misalign) / step;
+            let mut asked = vec![false; line(len) + 1];
+            for w in bounds.windows(2) {
+                let shifted = (w[0] + PREFETCH_AHEAD, w[1] + PREFETCH_AHEAD);
+                every_line(len, shifted, step, |at| asked[line(at)] = true);
+            }
+            // (The line of the last entry may be left out: no range follows to share it.)
+            let last = line(len - 1);
+            let miss = (PREFETCH_AHEAD..len).find(|&t| !asked[line(t)] && line(t) != last);
+            assert!(miss.is_none(), "{misalign}: {miss:?}");
+            let mut back = vec![false; line(len) + 1];
+            for w in bounds.windows(2).rev() {
+                let shifted = (
+                    w[0].saturating_sub(PREFETCH_AHEAD),
+                    w[1].saturating_sub(PREFETCH_AHEAD),
+                );
+                every_line(len, shifted, step, |at| back[line(at)] = true);
+            }
+            let last = line(len - PREFETCH_AHEAD - 1);
+            let miss = (0..len - PREFETCH_AHEAD).find(|&t| !back[line(t)] && line(t) != last);
+            assert!(miss.is_none(), "{misalign}: {miss:?}");
+        }
+    }
 }

@@ -133,6 +133,7 @@ impl LinearOperator for CachedWeights {
             k => for_each_row(self.par, y, k, |i, yi| {
                 yi.fill(0.0);
                 let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+                self.prefetch_row(lo, hi);
                 for (&j, &w) in self.indices[lo..hi].iter().zip(&self.values[lo..hi]) {
                     let j = j as usize;
                     super::axpy_row(yi, w, &x[j * k..(j + 1) * k]);
@@ -149,6 +150,7 @@ impl CachedWeights {
     fn rows<const K: usize>(&self, x: &[f64], y: &mut [f64]) {
         for_each_row(self.par, y, K, |i, yi| {
             let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+            self.prefetch_row(lo, hi);
             let mut acc = [0.0; K];
             for (&j, &w) in self.indices[lo..hi].iter().zip(&self.values[lo..hi]) {
                 let xj: &[f64; K] = x[j as usize * K..][..K].try_into().expect("K entries");
@@ -158,6 +160,15 @@ impl CachedWeights {
             }
             yi.copy_from_slice(&acc);
         });
+    }
+
+    /// Asks for the index and value lines a row [`PREFETCH_AHEAD`](crate::simd::PREFETCH_AHEAD)
+    /// entries further on will read: the hardware prefetcher alone left the product at about
+    /// 48 % of the triad on the Intel Xeon VM (2D 1e6), this at about 75 %.
+    #[inline(always)]
+    fn prefetch_row(&self, lo: usize, hi: usize) {
+        crate::simd::prefetch_ahead(&self.indices, lo, hi);
+        crate::simd::prefetch_ahead(&self.values, lo, hi);
     }
 }
 

@@ -455,22 +455,6 @@ fn for_each_run<const D: usize>(
     }
 }
 
-/// Asks for the cache line of `v[at]` (a hint: nothing happens where `at` is out of range or
-/// the target has no prefetch), so that the gathers after the query find it.
-#[inline(always)]
-fn prefetch(v: &[f64], at: usize) {
-    #[cfg(target_arch = "x86_64")]
-    if at < v.len() {
-        // SAFETY: SSE is part of x86-64; a prefetch reads nothing and cannot fault, and the
-        // address is inside `v`.
-        unsafe {
-            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-                v.as_ptr().add(at) as *const i8,
-            )
-        }
-    }
-}
-
 /// Rounds to the nearest integer as [`Domain::min_image`] does (the 1.5 * 2^52 trick).
 #[inline(always)]
 fn round_fast(x: f64) -> f64 {
@@ -518,7 +502,7 @@ fn group_body<const WIDE: bool, S: Shape, const D: usize, const K: usize>(
         .for_each_candidate_in_cube(&centre, half_side, |j, p| {
             sc.found.push(j);
             sc.found_pos.push(*p);
-            prefetch(mx, j as usize * K);
+            crate::simd::prefetch(mx, j as usize * K);
         });
     // The local grid: cells of `edge` on every axis, from -(half + reach) up; candidates
     // outside the group's box widened by the reach are dropped.

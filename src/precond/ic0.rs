@@ -1596,6 +1596,24 @@ struct Lower<'a> {
     vals: &'a [f64],
 }
 
+impl Lower<'_> {
+    /// Asks for the lines of `cols` and `vals` that a forward sweep reads
+    /// [`PREFETCH_AHEAD`](crate::simd::PREFETCH_AHEAD) entries after `lo..hi` (2D 1e6, IC(1),
+    /// two columns, Intel Xeon VM: both sweeps 98-106 ms without, 80 ms with).
+    #[inline(always)]
+    fn prefetch_ahead(&self, lo: usize, hi: usize) {
+        crate::simd::prefetch_ahead(self.cols, lo, hi);
+        crate::simd::prefetch_ahead(self.vals, lo, hi);
+    }
+
+    /// The same for a backward sweep (the entries before `lo..hi`).
+    #[inline(always)]
+    fn prefetch_behind(&self, lo: usize, hi: usize) {
+        crate::simd::prefetch_behind(self.cols, lo, hi);
+        crate::simd::prefetch_behind(self.vals, lo, hi);
+    }
+}
+
 /// Forward substitution over `rows` for `K` columns (at column `c0` of rows of `stride`
 /// entries): y_i = (r_{P i} - sum_j L_ij y_j) / L_ii, the sum in increasing j, all `K`
 /// columns in one pass over the row (register accumulators). `y` starts at row `first` (a
@@ -1614,6 +1632,7 @@ fn forward<const K: usize>(
 ) {
     for i in rows {
         let (lo, hi) = (l.offsets[i], l.offsets[i + 1] - 1);
+        l.prefetch_ahead(lo, hi);
         let src = perm.map_or(i, |p| p[i]) * stride + c0;
         let mut s: [f64; K] = r[src..][..K].try_into().expect("K entries");
         let at = (first, stride, c0);
@@ -1695,6 +1714,7 @@ fn backward<const K: usize>(
 ) {
     for i in rows.rev() {
         let (lo, hi) = (l.offsets[i], l.offsets[i + 1] - 1);
+        l.prefetch_behind(lo, hi);
         let zi: [f64; K] = divide_in_place(y, (i - first) * stride + c0, l.vals[hi]);
         scatter_sub(
             &l.cols[lo..hi],
@@ -1725,6 +1745,7 @@ fn forward_part<const K: usize>(
     let first = rows.start;
     for i in rows {
         let (lo, m, hi) = (l.offsets[i], mid[i - a], l.offsets[i + 1] - 1);
+        l.prefetch_ahead(lo, hi);
         let src = perm.map_or(i, |p| p[i]) * stride + c0;
         let mut s: [f64; K] = r[src..][..K].try_into().expect("K entries");
         gather_sub(&l.cols[lo..m], &l.vals[lo..m], pre, (0, stride, c0), &mut s);
@@ -1754,6 +1775,7 @@ fn backward_part<const K: usize>(
     let first = rows.start;
     for i in rows.rev() {
         let (m, hi) = (mid[i - a], l.offsets[i + 1] - 1);
+        l.prefetch_behind(m, hi);
         let yi: [f64; K] = divide_in_place(y, (i - first) * stride + c0, l.vals[hi]);
         scatter_sub(&l.cols[m..hi], &l.vals[m..hi], y, (first, stride, c0), &yi);
     }
