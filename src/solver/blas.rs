@@ -34,8 +34,12 @@ impl Reducer {
         let k = self.ncols;
         debug_assert_eq!(x.len(), y.len());
         let chunk = |(ci, part): (usize, &mut [f64])| {
-            let lo = ci * CHUNK_ROWS;
-            let hi = (lo + CHUNK_ROWS).min(x.len() / k);
+            // A chunk past the rows (scratch sized for more) sums nothing: zero.
+            let rows = x.len() / k;
+            let (lo, hi) = (
+                (ci * CHUNK_ROWS).min(rows),
+                (ci * CHUNK_ROWS + CHUNK_ROWS).min(rows),
+            );
             let (xs, ys) = (&x[lo * k..hi * k], &y[lo * k..hi * k]);
             weighted_sums(xs, ys, w.map(|w| &w[lo..hi]), part);
         };
@@ -272,7 +276,7 @@ mod tests {
     /// column counts (1-3) and the general one (4, 5), with and without weights, sequential and
     /// parallel, on a block that ends inside a chunk: the dots and norms sum each column in
     /// row order within chunks of CHUNK_ROWS rows, then the chunks in order; the fused CG step
-    /// is axpy, axpy and norm.
+    /// is axpy, axpy and norm. A reducer sized for more rows gives the same dots.
     #[test]
     fn kernels_equal_plain_loops_bit_for_bit() {
         let n = 2 * CHUNK_ROWS + 37;
@@ -301,6 +305,14 @@ mod tests {
                     let mut got = vec![0.0; k];
                     red.dot(&x, &y, w, &mut got);
                     assert_eq!(bits(&got), bits(&want), "dot k={k} {par:?}");
+                    // Scratch sized for more rows than the block: the extra chunks add zero.
+                    let mut big = Reducer::new(n + 3 * CHUNK_ROWS, k, par);
+                    big.dot(&x, &y, w, &mut got);
+                    assert_eq!(
+                        bits(&got),
+                        bits(&want),
+                        "dot, larger scratch, k={k} {par:?}"
+                    );
 
                     // The fused step against axpy, axpy and norm.
                     let (mut x1, mut r1) = (block(n, k, 3), block(n, k, 4));
