@@ -232,6 +232,15 @@ pub(crate) fn xpby(par: Par, x: &[f64], b: &[f64], y: &mut [f64], ncols: usize) 
 /// `out[i, t] = x[i, cols[t]]`: the columns `cols` of a block of `ncols` columns, packed
 /// into a block of `cols.len()` columns.
 pub(crate) fn gather_cols(par: Par, x: &[f64], ncols: usize, cols: &[usize], out: &mut [f64]) {
+    if let [c] = *cols {
+        // One column left (the common case: v_x = 0): a strided copy, no loop per row.
+        crate::par::for_each_block(par, out, 1, |first, block| {
+            for (o, src) in block.iter_mut().zip(x[first * ncols..].chunks_exact(ncols)) {
+                *o = src[c];
+            }
+        });
+        return;
+    }
     crate::par::for_each_row(par, out, cols.len(), |i, row| {
         let src = &x[i * ncols..][..ncols];
         for (o, &c) in row.iter_mut().zip(cols) {
@@ -243,6 +252,15 @@ pub(crate) fn gather_cols(par: Par, x: &[f64], ncols: usize, cols: &[usize], out
 /// `y[i, cols[t]] = packed[i, t]`, the other columns of y zero: [`gather_cols`] undone.
 pub(crate) fn scatter_cols(par: Par, packed: &[f64], cols: &[usize], y: &mut [f64], ncols: usize) {
     let ka = cols.len();
+    if let [c] = *cols {
+        crate::par::for_each_block(par, y, ncols, |first, block| {
+            for (row, &v) in block.chunks_exact_mut(ncols).zip(&packed[first..]) {
+                row.fill(0.0);
+                row[c] = v;
+            }
+        });
+        return;
+    }
     crate::par::for_each_row(par, y, ncols, |i, row| {
         row.fill(0.0);
         for (&v, &c) in packed[i * ka..][..ka].iter().zip(cols) {
@@ -276,7 +294,8 @@ mod tests {
     /// column counts (1-3) and the general one (4, 5), with and without weights, sequential and
     /// parallel, on a block that ends inside a chunk: the dots and norms sum each column in
     /// row order within chunks of CHUNK_ROWS rows, then the chunks in order; the fused CG step
-    /// is axpy, axpy and norm. A reducer sized for more rows gives the same dots.
+    /// is axpy, axpy and norm. A reducer sized for more rows gives the same dots. Packing
+    /// columns and unpacking them (one column, or several) moves the right entries.
     #[test]
     fn kernels_equal_plain_loops_bit_for_bit() {
         let n = 2 * CHUNK_ROWS + 37;
@@ -331,6 +350,21 @@ mod tests {
             }
             // The element-wise kernels against plain loops.
             for par in [Par::Seq, Par::Rayon] {
+                // Packing one column (its own path) or all but the first, and back.
+                for cols in [vec![k - 1], (1..k).collect::<Vec<_>>()] {
+                    let ka = cols.len();
+                    let mut packed = vec![f64::NAN; n * ka];
+                    gather_cols(par, &x, k, &cols, &mut packed);
+                    let want: Vec<f64> =
+                        (0..n * ka).map(|e| x[e / ka * k + cols[e % ka]]).collect();
+                    assert_eq!(bits(&packed), bits(&want), "gather {cols:?} k={k} {par:?}");
+                    let mut back = vec![f64::NAN; n * k];
+                    scatter_cols(par, &packed, &cols, &mut back, k);
+                    let want: Vec<f64> = (0..n * k)
+                        .map(|e| if cols.contains(&(e % k)) { x[e] } else { 0.0 })
+                        .collect();
+                    assert_eq!(bits(&back), bits(&want), "scatter {cols:?} k={k} {par:?}");
+                }
                 let mut got = block(n, k, 5);
                 let mut want = got.clone();
                 xpby(par, &x, &a, &mut got, k);
