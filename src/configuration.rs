@@ -182,6 +182,11 @@ impl<const D: usize> Configuration<D> {
         &self.factors
     }
 
+    /// The largest distance of an interacting pair: the support radius of the largest h.
+    pub(crate) fn reach(&self) -> f64 {
+        self.kernel.support_over_h() * self.particles.h_max()
+    }
+
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.particles.len()
@@ -354,6 +359,7 @@ fn density_body<const WIDE: bool, S: Shape, const D: usize>(
 ) {
     let x = c.particles.positions();
     let m = c.particles.masses();
+    let reach = c.reach();
     let mut buf = [0.0f64; ROW_BUFFER];
     for (r, out) in rho.iter_mut().enumerate() {
         let i = first + r;
@@ -361,7 +367,7 @@ fn density_body<const WIDE: bool, S: Shape, const D: usize>(
         *out = match c.factors.uniform {
             Some((norm, ih2)) if row.len() <= ROW_BUFFER => {
                 let b = &mut buf[..row.len()];
-                crate::simd::row_shape::<WIDE, S, D>(s, &c.domain, &x[i], x, row, ih2, b);
+                crate::simd::row_shape::<WIDE, S, D>(s, &c.domain, &x[i], x, row, ih2, b, reach);
                 norm * crate::simd::row_mass_sum::<WIDE>(b, row, m)
             }
             _ => row

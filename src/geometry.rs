@@ -178,6 +178,17 @@ impl<const D: usize> Domain<D> {
         (&self.lengths, &self.inv_periods)
     }
 
+    /// Whether every point within `reach` of `x` (minimum image) is also within `reach` of it
+    /// without an image: `x` is farther than `reach` from each face of every periodic axis
+    /// (with a relative margin of 1e-6 for the rounding of distances), so no pair of `x` with
+    /// a point of the box within `reach` crosses a face, and [`Self::min_image`] of such a
+    /// pair is the plain difference, bit for bit. False when `reach` is not below L / 2.
+    #[inline]
+    pub(crate) fn interior(&self, x: &[f64; D], reach: f64) -> bool {
+        let r = reach * (1.0 + 1e-6);
+        (0..D).all(|k| !self.periodic[k] || (x[k] > r && x[k] < self.lengths[k] - r))
+    }
+
     /// Squared minimum-image distance.
     #[inline]
     pub fn distance_sq(&self, a: &[f64; D], b: &[f64; D]) -> f64 {
@@ -220,5 +231,49 @@ pub(crate) mod serde_arrays {
         let n = v.len();
         v.try_into()
             .map_err(|_| De::Error::custom(format!("expected {D} entries, got {n}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Domain;
+    use crate::rng::Rng;
+
+    /// A point `interior` for a reach has, with every point of the box within that reach
+    /// (minimum image), a minimum image equal to the plain difference, bit for bit; points
+    /// nearer a periodic face than the reach are not interior, points near an open face may
+    /// be.
+    #[test]
+    fn interior_points_need_no_image() {
+        let d = Domain::new([1.0, 0.5], [true, false]).unwrap();
+        let reach = 0.1;
+        let mut rng = Rng::new(3);
+        let (mut inside, mut pairs) = (0, 0);
+        for _ in 0..2000 {
+            let x = [rng.uniform(), 0.5 * rng.uniform()];
+            let near_face = x[0] <= reach || x[0] >= 1.0 - reach;
+            let interior = d.interior(&x, reach);
+            assert_eq!(interior, !near_face, "{x:?}");
+            inside += interior as usize;
+            for _ in 0..50 {
+                // A point of the box within the reach of x, through the periodic face or not.
+                let mut y = [
+                    x[0] + reach * (2.0 * rng.uniform() - 1.0),
+                    (x[1] + reach * (2.0 * rng.uniform() - 1.0)).clamp(0.0, 0.4999),
+                ];
+                d.wrap_all(std::slice::from_mut(&mut y)).unwrap();
+                if d.distance_sq(&x, &y) >= reach * reach || !interior {
+                    continue;
+                }
+                let m = d.min_image(&x, &y);
+                for k in 0..2 {
+                    assert_eq!(m[k].to_bits(), (x[k] - y[k]).to_bits(), "{x:?} {y:?}");
+                }
+                pairs += 1;
+            }
+        }
+        assert!(inside > 1000 && pairs > 10_000, "{inside} {pairs}");
+        // A reach of half the period or more leaves no point interior.
+        assert!(!Domain::<2>::periodic_unit().interior(&[0.5, 0.5], 0.5));
     }
 }

@@ -18,6 +18,7 @@ pub struct Particles<const D: usize> {
     h: Vec<f64>,
     h_max: f64,
     uniform_h: bool,
+    uniform_mass: bool,
 }
 
 impl<const D: usize> Particles<D> {
@@ -40,12 +41,14 @@ impl<const D: usize> Particles<D> {
         check_positive("smoothing length", &h)?;
         let h_max = h.iter().copied().fold(0.0, f64::max);
         let uniform_h = h.iter().all(|&x| x == h[0]);
+        let uniform_mass = masses.iter().all(|&x| x == masses[0]);
         Ok(Particles {
             positions,
             masses,
             h,
             h_max,
             uniform_h,
+            uniform_mass,
         })
     }
 
@@ -83,6 +86,12 @@ impl<const D: usize> Particles<D> {
     /// The largest smoothing length.
     pub fn h_max(&self) -> f64 {
         self.h_max
+    }
+
+    /// The one mass of all the particles, if they have one (a loop can then broadcast it
+    /// instead of gathering m_j, with the same bits).
+    pub fn uniform_mass(&self) -> Option<f64> {
+        self.uniform_mass.then_some(self.masses[0])
     }
 
     /// Whether every particle has the same smoothing length.

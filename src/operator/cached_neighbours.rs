@@ -59,9 +59,11 @@ fn batched<const WIDE: bool, S: Shape, const D: usize, const K: usize>(
     x: &[f64],
     domain: &crate::geometry::Domain<D>,
     ih2: f64,
+    reach: f64,
+    mass: Option<f64>,
 ) -> [f64; K] {
-    crate::simd::row_shape::<WIDE, S, D>(s, domain, xi, pos, row, ih2, buf);
-    crate::simd::row_sum_on::<WIDE, K>(buf, row, m, x)
+    crate::simd::row_shape::<WIDE, S, D>(s, domain, xi, pos, row, ih2, buf, reach);
+    crate::simd::row_sum_on::<WIDE, K>(buf, row, m, mass, x)
 }
 
 crate::simd::multiversion! {
@@ -94,6 +96,8 @@ fn rows_body<const WIDE: bool, S: Shape, const D: usize, const K: usize>(
     let domain = c.domain();
     let rho = c.density();
     let list = c.neighbours();
+    let reach = c.reach();
+    let mass = c.particles().uniform_mass();
     let form = op.form;
     // One buffer for the block's rows (zeroed once, not per row).
     let mut buf = [0.0f64; BATCH];
@@ -104,8 +108,10 @@ fn rows_body<const WIDE: bool, S: Shape, const D: usize, const K: usize>(
         let sc = form.row_scale(m[i], rho[i]);
         match (f.uniform, K > 0 && row.len() <= BATCH) {
             (Some((norm, ih2)), true) => {
-                let b = &mut buf[..row.len()];
-                let acc = batched::<WIDE, S, D, K>(s, b, row, &xi, pos, m, x, domain, ih2);
+                // Rounded up to whole vectors (BATCH is a multiple of 4).
+                let b = &mut buf[..row.len().next_multiple_of(4)];
+                let acc =
+                    batched::<WIDE, S, D, K>(s, b, row, &xi, pos, m, x, domain, ih2, reach, mass);
                 for (o, a) in yi.iter_mut().zip(acc) {
                     *o = sc * norm * a;
                 }
@@ -158,12 +164,25 @@ mod tests {
 
     /// The AVX2 build and the baseline build give the same bits — densities, stored weights
     /// and applications — for every kernel, both dimensions, 1 to 4 columns (4 takes the
-    /// general path) and rows with tails (lengths not a multiple of four).
+    /// general path), rows with tails (lengths not a multiple of four), rows near the
+    /// periodic faces and away from them (which skip the minimum image), one mass (which
+    /// the AVX2 build broadcasts) and many (which it gathers).
     #[test]
     fn wide_and_portable_builds_agree_bit_for_bit() {
-        fn check<const D: usize>(n: usize, hf: f64) {
+        fn check<const D: usize>(n: usize, hf: f64, uniform_mass: bool) {
             let pos = arrange::<D>(Arrangement::Random, n, 7).unwrap();
-            let particles = unit_box_particles(pos, hf).unwrap();
+            let mut particles = unit_box_particles(pos, hf).unwrap();
+            if !uniform_mass {
+                let m: Vec<f64> = particles
+                    .masses()
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &m)| m * (1.0 + 0.5 * (i as f64).sin()))
+                    .collect();
+                let (x, h) = (particles.positions().to_vec(), particles.h().to_vec());
+                particles = Particles::new(x, m, h).unwrap();
+            }
+            assert_eq!(particles.uniform_mass().is_some(), uniform_mass);
             for kind in KernelKind::ALL {
                 let kernel = Kernel::new(kind, D).unwrap();
                 let c = Configuration::new(
@@ -187,7 +206,7 @@ mod tests {
                     }
                     let op = CachedNeighbours::new(&c, form);
                     for k in 1..=4 {
-                        let x: Vec<f64> =
+                        let mut x: Vec<f64> =
                             (0..n * k).map(|i| ((i * 37) % 101) as f64 - 50.0).collect();
                         let (mut a, mut b) = (vec![0.0; n * k], vec![0.0; n * k]);
                         op.apply_on(&x, &mut a, k, true);
@@ -195,11 +214,24 @@ mod tests {
                         for (p, q) in a.iter().zip(&b) {
                             assert_eq!(p.to_bits(), q.to_bits(), "{kind} D={D} k={k}");
                         }
+                        // An infinite x_j where j is the last neighbour of its rows (the
+                        // largest index): the lanes that pad a row's last vector must not
+                        // add 0 * inf, so the rows stay infinite as the plain sum has them.
+                        x[(n - 1) * k] = f64::INFINITY;
+                        op.apply_on(&x, &mut a, k, true);
+                        op.apply_on(&x, &mut b, k, false);
+                        for (p, q) in a.iter().zip(&b) {
+                            let same = p.to_bits() == q.to_bits() || (p.is_nan() && q.is_nan());
+                            assert!(same, "{kind} D={D} k={k} inf: {p} {q}");
+                        }
+                        assert!(b.iter().any(|v| v.is_infinite()));
                     }
                 }
             }
         }
-        check::<2>(600, 1.1);
-        check::<3>(400, 1.0);
+        for uniform_mass in [true, false] {
+            check::<2>(600, 1.1, uniform_mass);
+            check::<3>(400, 1.0, uniform_mass);
+        }
     }
 }

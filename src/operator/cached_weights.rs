@@ -235,6 +235,7 @@ fn fill_body<const WIDE: bool, S: Shape, const D: usize>(
     let f = c.pair_factors();
     let domain = c.domain();
     let rho = c.density();
+    let reach = c.reach();
     let mut rest = values;
     for i in first..(first + ROW_CHUNK).min(c.len()) {
         let row = list.row(i);
@@ -243,7 +244,7 @@ fn fill_body<const WIDE: bool, S: Shape, const D: usize>(
         let sc = form.row_scale(m[i], rho[i]);
         match f.uniform {
             Some((norm, ih2)) => {
-                crate::simd::row_shape::<WIDE, S, D>(s, domain, &pos[i], pos, row, ih2, out);
+                crate::simd::row_shape::<WIDE, S, D>(s, domain, &pos[i], pos, row, ih2, out, reach);
                 for (o, &j) in out.iter_mut().zip(row) {
                     *o = sc * m[j as usize] * (norm * *o);
                 }

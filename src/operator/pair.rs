@@ -11,6 +11,9 @@ pub(crate) trait Shape: Copy + Send + Sync {
     /// w(sqrt(q2)).
     fn w(self, q2: f64) -> f64;
 
+    /// The squared support in units of h: w is 0 from there on.
+    fn support2(self) -> f64;
+
     /// `q2[k] <- w(q2[k])` for a whole row: a branch-free loop the compiler vectorises.
     #[inline(always)]
     fn w_batch(self, q2: &mut [f64]) {
@@ -107,6 +110,10 @@ macro_rules! shape {
         }
         impl Shape for $name {
             #[inline(always)]
+            fn support2(self) -> f64 {
+                self.support2
+            }
+            #[inline(always)]
             fn w(self, $q2: f64) -> f64 {
                 let $s2 = self.support2;
                 // A select, not a branch: both sides are cheap and side-effect free.
@@ -127,6 +134,11 @@ pub(crate) struct GaussianShape {
     support2: f64,
 }
 impl Shape for GaussianShape {
+    #[inline(always)]
+    fn support2(self) -> f64 {
+        self.support2
+    }
+
     #[inline(always)]
     fn w(self, q2: f64) -> f64 {
         let v = exp_nonpositive(-q2);
