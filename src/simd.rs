@@ -283,17 +283,17 @@ unsafe fn row_q2_avx2_on<const IMAGE: bool, const D: usize>(
 #[inline(always)]
 pub(crate) unsafe fn gaussian_batch_avx2(q2: &mut [f64], support2: f64) {
     use crate::operator::pair::{
-        exp_nonpositive, EXP2_32, INV_LN2_32, LN2_32_HI, LN2_32_LO, ROUND_SHIFT,
+        exp_nonpositive, EXP2_64, INV_LN2_64, LN2_64_HI, LN2_64_LO, ROUND_SHIFT,
     };
     use std::arch::x86_64::*;
     let shift = _mm256_set1_pd(ROUND_SHIFT);
     let shift_bits = _mm256_castpd_si256(shift);
-    let c = _mm256_set1_pd(INV_LN2_32);
-    let (hi, lo) = (_mm256_set1_pd(LN2_32_HI), _mm256_set1_pd(LN2_32_LO));
+    let c = _mm256_set1_pd(INV_LN2_64);
+    let (hi, lo) = (_mm256_set1_pd(LN2_64_HI), _mm256_set1_pd(LN2_64_LO));
     let s2 = _mm256_set1_pd(support2);
     let sign = _mm256_set1_pd(-0.0);
-    let coef = [1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0].map(|v| _mm256_set1_pd(v));
-    let mask31 = _mm256_set1_epi64x(31);
+    let coef = [1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0].map(|v| _mm256_set1_pd(v));
+    let mask63 = _mm256_set1_epi64x(63);
     let whole = q2.len() - q2.len() % 4;
     let mut b = 0;
     while b < whole {
@@ -303,13 +303,13 @@ pub(crate) unsafe fn gaussian_batch_avx2(q2: &mut [f64], support2: f64) {
         let kf = _mm256_add_pd(_mm256_mul_pd(x, c), shift);
         let k = _mm256_sub_pd(kf, shift);
         let r = _mm256_sub_pd(_mm256_sub_pd(x, _mm256_mul_pd(k, hi)), _mm256_mul_pd(k, lo));
-        let mut p = _mm256_set1_pd(1.0 / 720.0);
+        let mut p = _mm256_set1_pd(1.0 / 120.0);
         for cf in coef {
             p = _mm256_add_pd(_mm256_mul_pd(p, r), cf);
         }
         let ki = _mm256_sub_epi64(_mm256_castpd_si256(kf), shift_bits);
-        let t = _mm256_i64gather_pd::<8>(EXP2_32.as_ptr(), _mm256_and_si256(ki, mask31));
-        let e = _mm256_slli_epi64::<52>(_mm256_srli_epi64::<5>(ki));
+        let t = _mm256_i64gather_pd::<8>(EXP2_64.as_ptr(), _mm256_and_si256(ki, mask63));
+        let e = _mm256_slli_epi64::<52>(_mm256_srli_epi64::<6>(ki));
         let scale = _mm256_castsi256_pd(_mm256_add_epi64(_mm256_castpd_si256(t), e));
         let v = _mm256_mul_pd(p, scale);
         let inside = _mm256_cmp_pd::<_CMP_LT_OQ>(q, s2);

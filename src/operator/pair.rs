@@ -33,73 +33,105 @@ pub(crate) trait Shape: Copy + Send + Sync {
     }
 }
 
-/// e^x for -708 < x <= 0 without a library call, so loops over it vectorise: x = (32 e + j)
-/// ln 2 / 32 + r with |r| <= ln 2 / 64 (k = 32 e + j found by the 1.5 * 2^52 rounding trick),
-/// e^r by its Taylor polynomial of degree 6 (truncation below 4e-18 relative),
-/// 2^(j/32) from a table and 2^e added to its exponent bits. Within 2 ulp of `f64::exp` on
-/// that range.
+/// e^x for -708 < x <= 0 without a library call, so loops over it vectorise: x = (64 e + j)
+/// ln 2 / 64 + r with |r| <= ln 2 / 128 (k = 64 e + j found by the 1.5 * 2^52 rounding trick),
+/// e^r by its Taylor polynomial of degree 5 (truncation below 4e-17 relative),
+/// 2^(j/64) from a table and 2^e added to its exponent bits. Within 2 ulp of `f64::exp` on
+/// that range. (A longer table and a shorter polynomial: the kernels' loops are bound by
+/// their arithmetic, not by the table's gather.)
 #[inline(always)]
 pub(crate) fn exp_nonpositive(x: f64) -> f64 {
-    let kf = x * INV_LN2_32 + ROUND_SHIFT;
+    let kf = x * INV_LN2_64 + ROUND_SHIFT;
     let k = kf - ROUND_SHIFT;
-    let r = (x - k * LN2_32_HI) - k * LN2_32_LO;
-    let mut p = 1.0 / 720.0;
-    p = p * r + 1.0 / 120.0;
+    let r = (x - k * LN2_64_HI) - k * LN2_64_LO;
+    let mut p = 1.0 / 120.0;
     p = p * r + 1.0 / 24.0;
     p = p * r + 1.0 / 6.0;
     p = p * r + 0.5;
     p = p * r + 1.0;
     p = p * r + 1.0;
-    // k as a two's-complement integer in the low bits of kf; j = k mod 32, and e = k div 32
-    // lands in the exponent field as bits 5.. of k shifted to bit 52.
+    // k as a two's-complement integer in the low bits of kf; j = k mod 64, and e = k div 64
+    // lands in the exponent field as bits 6.. of k shifted to bit 52.
     let ki = kf.to_bits().wrapping_sub(ROUND_SHIFT.to_bits());
-    let t = EXP2_32[(ki & 31) as usize];
-    let scale = f64::from_bits(t.to_bits().wrapping_add((ki >> 5) << 52));
+    let t = EXP2_64[(ki & 63) as usize];
+    let scale = f64::from_bits(t.to_bits().wrapping_add((ki >> 6) << 52));
     p * scale
 }
 
 /// 1.5 * 2^52: adding and subtracting it rounds to an integer.
 pub(crate) const ROUND_SHIFT: f64 = 6_755_399_441_055_744.0;
-/// 32 / ln 2.
-pub(crate) const INV_LN2_32: f64 = 46.166_241_308_446_83;
-/// ln 2 / 32 in two parts; the high part has its low 21 bits zero, so k * hi is exact.
-pub(crate) const LN2_32_HI: f64 = 0.021_660_849_386_535_12;
-/// The rest of ln 2 / 32.
-pub(crate) const LN2_32_LO: f64 = 5.963_171_653_970_586_6e-12;
-/// 2^(j/32), j = 0..32, correctly rounded.
-pub(crate) static EXP2_32: [f64; 32] = [
+/// 64 / ln 2.
+pub(crate) const INV_LN2_64: f64 = 92.332_482_616_893_66;
+/// ln 2 / 64 in two parts; the high part has its low 21 bits zero, so k * hi is exact.
+pub(crate) const LN2_64_HI: f64 = 0.021_660_849_386_535_12 / 2.0;
+/// The rest of ln 2 / 64.
+pub(crate) const LN2_64_LO: f64 = 5.963_171_653_970_586_6e-12 / 2.0;
+/// 2^(j/64), j = 0..64, correctly rounded.
+pub(crate) static EXP2_64: [f64; 64] = [
     1.0,
+    1.0108892860517005,
     1.0218971486541166,
+    1.0330248790212284,
     1.0442737824274138,
+    1.0556451783605572,
     1.0671404006768237,
+    1.0787607977571199,
     1.0905077326652577,
+    1.102382583307841,
     1.1143867425958924,
+    1.1265216186082418,
     1.1387886347566916,
+    1.1511892299529827,
     1.1637248587775775,
+    1.1763969916502812,
     1.189207115002721,
+    1.202156731452703,
     1.215247359980469,
+    1.22848053610687,
     1.241857812073484,
+    1.255380757024691,
     1.2690509571917332,
+    1.2828700160787783,
     1.2968395546510096,
+    1.3109612115247644,
     1.3252366431597413,
+    1.339667524053303,
     1.3542555469368927,
+    1.3690024229745905,
     1.383909881963832,
+    1.3989796725383112,
     std::f64::consts::SQRT_2,
+    1.42961333839197,
     1.4451808069770467,
+    1.460917794180647,
     1.4768261459394993,
+    1.4929077282912648,
     1.5091644275934228,
+    1.5255981507445384,
     1.5422108254079407,
+    1.559004400237837,
     1.5759808451078865,
+    1.593142151342267,
     1.6104903319492543,
+    1.6280274218573478,
     1.645755478153965,
+    1.6636765803267364,
     1.681792830507429,
+    1.7001063537185235,
     1.718619298122478,
+    1.7373338352737062,
     1.7562521603732995,
+    1.7753764925265212,
     1.7947090750031072,
+    1.8142521755003989,
     1.8340080864093424,
+    1.8539791250833855,
     1.8741676341103,
+    1.8945759815869656,
     1.9152065613971474,
+    1.9360617934922943,
     1.9571441241754002,
+    1.978456026387951,
 ];
 
 macro_rules! shape {
