@@ -83,17 +83,12 @@ impl<'a, const D: usize> OnTheFly<'a, D> {
     }
 }
 
-/// The support radius of the widest particle: every interacting pair is closer.
-fn support_radius<const D: usize>(c: &Configuration<D>) -> f64 {
-    c.kernel().support_over_h() * c.particles().h_max()
-}
-
 impl<const D: usize> Groups<D> {
     fn new(c: &Configuration<D>, form: Form) -> Self {
         let pos = c.particles().positions();
         let n = pos.len();
         let domain = c.domain();
-        let radius = support_radius(c);
+        let radius = c.reach();
         // The grid spans [0, L) on periodic axes, the particles' extent on open ones.
         let mut lo = [0.0; D];
         let mut ext = *domain.lengths();
@@ -486,7 +481,7 @@ fn group_body<const WIDE: bool, S: Shape, const D: usize, const K: usize>(
     let domain = c.domain();
     let groups = &op.groups;
     let (centre, half) = (groups.centre[g], groups.half[g]);
-    let radius = support_radius(c);
+    let radius = c.reach();
     // Slack for the round-off of displacements measured from the centre instead of between
     // the pair: relative to the radius, and absolute at the coordinates' scale.
     let scale = (0..D).fold(0.0f64, |a, k| {

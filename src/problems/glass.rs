@@ -450,7 +450,7 @@ fn nearest_neighbour_distances<const D: usize>(config: &Configuration<D>) -> Res
         };
         let mut d2 = best(&mut lists.row(i).iter().map(|&j| j as usize));
         // No other particle within the kernel support: search wider.
-        let mut r = config.kernel().support_over_h() * config.particles().h_max();
+        let mut r = config.reach();
         while !d2.is_finite() && r < 0.5 * lmin {
             r = (2.0 * r).min(0.499 * lmin);
             let mut c = Vec::new();
