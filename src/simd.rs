@@ -254,11 +254,7 @@ unsafe fn row_q2_avx2_on<const IMAGE: bool, const D: usize>(
         // subnormals in the kernel's arithmetic, which would cost microcode assists).
         let ix: [u32; 4] = std::array::from_fn(|l| row[whole + l.min(rest - 1)]);
         let q = block!(ix.as_ptr());
-        let keep = _mm256_castsi256_pd(_mm256_cmpgt_epi64(
-            _mm256_set1_epi64x(rest as i64),
-            _mm256_setr_epi64x(0, 1, 2, 3),
-        ));
-        let q = _mm256_blendv_pd(_mm256_set1_pd(pad), q, keep);
+        let q = _mm256_blendv_pd(_mm256_set1_pd(pad), q, first_lanes(rest));
         _mm256_storeu_pd(out.as_mut_ptr().add(whole), q);
     } else {
         row_q2(
@@ -270,6 +266,21 @@ unsafe fn row_q2_avx2_on<const IMAGE: bool, const D: usize>(
             &mut out[whole..row.len()],
         );
     }
+}
+
+/// All bits set in the first `rest` (0 to 4) of four lanes: the lanes of a row's padded last
+/// vector that hold a pair.
+///
+/// # Safety
+/// AVX2 (inlined into an AVX2 build).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn first_lanes(rest: usize) -> std::arch::x86_64::__m256d {
+    use std::arch::x86_64::*;
+    _mm256_castsi256_pd(_mm256_cmpgt_epi64(
+        _mm256_set1_epi64x(rest as i64),
+        _mm256_setr_epi64x(0, 1, 2, 3),
+    ))
 }
 
 /// The Gaussian shape `q2[b] <- exp(-q2[b])` where `q2[b] < support2`, else 0, four at a time
@@ -410,42 +421,33 @@ pub(crate) unsafe fn row_sum_avx2<const K: usize>(
         b += 4;
     }
     let rest = row.len() - whole;
-    let mut lanes = [[0.0; K]; 4];
-    if rest > 0 && w.len() >= whole + 4 {
+    let padded = rest > 0 && w.len() >= whole + 4;
+    if padded {
         // A padded buffer: the last terms as one more block (the missing lanes read the
         // row's last neighbour), added only to the lanes that have a term, so the sums get
         // the additions of the scalar tail below and nothing else.
         let ix: [u32; 4] = std::array::from_fn(|l| row[whole + l.min(rest - 1)]);
         let t = block!(ix.as_ptr(), _mm256_loadu_pd(w.as_ptr().add(whole)));
-        let keep = _mm256_castsi256_pd(_mm256_cmpgt_epi64(
-            _mm256_set1_epi64x(rest as i64),
-            _mm256_setr_epi64x(0, 1, 2, 3),
-        ));
+        let keep = first_lanes(rest);
         for c in 0..K {
             acc[c] = _mm256_blendv_pd(acc[c], _mm256_add_pd(acc[c], t[c]), keep);
         }
-    } else {
-        for c in 0..K {
-            let mut t = [0.0; 4];
-            _mm256_storeu_pd(t.as_mut_ptr(), acc[c]);
-            for l in 0..4 {
-                lanes[l][c] = t[l];
-            }
+    }
+    let mut lanes = [[0.0; K]; 4];
+    for c in 0..K {
+        let mut t = [0.0; 4];
+        _mm256_storeu_pd(t.as_mut_ptr(), acc[c]);
+        for l in 0..4 {
+            lanes[l][c] = t[l];
         }
+    }
+    if !padded {
         for (l, b) in (whole..row.len()).enumerate() {
             let j = row[b] as usize;
             let wm = m[j] * w[b];
             for (a, &xv) in lanes[l].iter_mut().zip(&x[j * K..j * K + K]) {
                 *a += wm * xv;
             }
-        }
-        return std::array::from_fn(|c| (lanes[0][c] + lanes[1][c]) + (lanes[2][c] + lanes[3][c]));
-    }
-    for c in 0..K {
-        let mut t = [0.0; 4];
-        _mm256_storeu_pd(t.as_mut_ptr(), acc[c]);
-        for l in 0..4 {
-            lanes[l][c] = t[l];
         }
     }
     std::array::from_fn(|c| (lanes[0][c] + lanes[1][c]) + (lanes[2][c] + lanes[3][c]))
