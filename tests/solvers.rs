@@ -665,7 +665,11 @@ fn ic0_permuted_application_equals_the_permuted_matrix_bit_for_bit() {
             }
         }
         let b: sprs::CsMat<f64> = t.to_csr();
-        let natural = Ic0::with_shift(&b, Ic0Ordering::Natural, pc.shift()).unwrap();
+        let natural_order = Ic0Options {
+            ordering: Ic0Ordering::Natural,
+            ..Default::default()
+        };
+        let natural = Ic0::with_shift(&b, &natural_order, pc.shift()).unwrap();
         let (l1, l2) = (pc.factor(), natural.factor());
         assert_eq!(l1.indptr().raw_storage(), l2.indptr().raw_storage());
         assert_eq!(l1.indices(), l2.indices());
@@ -707,13 +711,18 @@ fn ic0_shift_search_is_independent_of_the_hint() {
     let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
     let c = Configuration::new(p, domain, kernel, Par::Rayon).unwrap();
     let a = c.assemble_sparse(Form::Symmetric);
+    // Pointwise IC(0): in blocks of the strong clusters, the natural order needs no shift.
+    let natural_order = Ic0Options {
+        ordering: Ic0Ordering::Natural,
+        cluster_coupling: None,
+        ..Default::default()
+    };
     let build = |hint| {
         Ic0::with_options(
             &a,
             &Ic0Options {
-                ordering: Ic0Ordering::Natural,
                 shift_hint: hint,
-                ..Default::default()
+                ..natural_order
             },
         )
         .unwrap()
@@ -727,7 +736,7 @@ fn ic0_shift_search_is_independent_of_the_hint() {
     } else {
         shift / 10.0
     };
-    assert!(Ic0::with_shift(&a, Ic0Ordering::Natural, below * (1.0 + 1e-9)).is_err());
+    assert!(Ic0::with_shift(&a, &natural_order, below * (1.0 + 1e-9)).is_err());
     for hint in [1e-6, 1e-4, shift, 0.1, 1.0] {
         let pc = build(Some(hint));
         assert_eq!(pc.shift(), shift, "hint {hint}");

@@ -102,6 +102,16 @@ pub enum IcFill {
     Level1,
 }
 
+impl IcFill {
+    /// "IC(0)" or "IC(1)", for messages.
+    fn label(self) -> &'static str {
+        match self {
+            IcFill::Zero => "IC(0)",
+            IcFill::Level1 => "IC(1)",
+        }
+    }
+}
+
 /// How [`Ic0`] is built.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ic0Options {
@@ -113,10 +123,28 @@ pub struct Ic0Options {
     /// factorisation, [`Ic0::shift`]); `None` starts with no shift. Only where the search
     /// starts: for a given matrix the shift found is the same whatever the hint.
     pub shift_hint: Option<f64>,
+    /// IC(0) in blocks ([`IcFill::Zero`] only; ignored for IC(1)): rows coupled at a
+    /// normalised coupling a_ij / sqrt(a_ii a_jj) >= this, directly or through a chain of
+    /// such couplings, form a cluster, and every row of a cluster takes the union of its
+    /// members' patterns. Each cluster is then eliminated as exactly as a dense block would
+    /// be, with zero fill in the graph of the clusters (block IC(0) on variable blocks);
+    /// `None` is pointwise IC(0) on A's own pattern. Default [`Ic0Options::CLUSTER_COUPLING`].
+    ///
+    /// Why: where three or more particles crowd together, pointwise IC(0) drops the fill
+    /// among their nearly equal rows and under-estimates S there; M^-1 S gets a few large
+    /// outlying eigenvalues (46.7, 8.8, 6.0 on the sheared lattice of docs/solvers.md §5 at
+    /// N = 10^5), whose number grows with N. The clusters' rows share their neighbours
+    /// almost entirely, so the union costs little: 2 % more entries at 0.9 on that lattice.
+    pub cluster_coupling: Option<f64>,
     /// Where the parts of an [`Ic0Ordering::Partitioned`] order are factorised and solved,
     /// and the ordering and pattern are built (the bits do not depend on it); the
     /// factorisation and solves of the other orders are sequential.
     pub par: Par,
+}
+
+impl Ic0Options {
+    /// The default [`Ic0Options::cluster_coupling`], 0.9.
+    pub const CLUSTER_COUPLING: f64 = 0.9;
 }
 
 impl Default for Ic0Options {
@@ -125,6 +153,7 @@ impl Default for Ic0Options {
             ordering: Ic0Ordering::DEFAULT,
             fill: IcFill::Zero,
             shift_hint: None,
+            cluster_coupling: Some(Ic0Options::CLUSTER_COUPLING),
             par: Par::Rayon,
         }
     }
@@ -345,7 +374,7 @@ impl Ic0 {
 
     /// Factorises `a` with the given options.
     pub fn with_options(a: &CsMat<f64>, options: &Ic0Options) -> Result<Self> {
-        let mut f = Factoriser::new(a, options.ordering, options.fill, options.par)?;
+        let mut f = Factoriser::new(a, options)?;
         let found = f.search(options.shift_hint)?;
         Ok(f.finish(found))
     }
@@ -368,15 +397,7 @@ impl Ic0 {
     ) -> Result<Self> {
         check_symmetric(w)?;
         let ip = w.offsets();
-        let mut f = Factoriser::from_rows(
-            ip.len() - 1,
-            ip,
-            w.indices(),
-            w.values(),
-            options.ordering,
-            options.fill,
-            options.par,
-        )?;
+        let mut f = Factoriser::from_rows(ip.len() - 1, ip, w.indices(), w.values(), options)?;
         let found = f.search(options.shift_hint)?;
         if let Some(bufs) = bufs {
             f.leave_buffers(bufs);
@@ -572,14 +593,18 @@ impl Ic0 {
         })
     }
 
-    /// Factorises `a + alpha diag(a)` with exactly this shift; an error if a pivot fails.
-    pub fn with_shift(a: &CsMat<f64>, ordering: Ic0Ordering, alpha: f64) -> Result<Self> {
+    /// Factorises `a + alpha diag(a)` with exactly this shift and the other `options` (their
+    /// shift hint unused); an error if a pivot fails.
+    pub fn with_shift(a: &CsMat<f64>, options: &Ic0Options, alpha: f64) -> Result<Self> {
         if !(alpha >= 0.0 && alpha.is_finite()) {
-            return Err(Error::invalid("IC(0) shift", format!("{alpha}")));
+            return Err(Error::invalid("IC shift", format!("{alpha}")));
         }
-        let mut f = Factoriser::new(a, ordering, IcFill::Zero, Par::Rayon)?;
+        let mut f = Factoriser::new(a, options)?;
         f.attempt(alpha).map_err(|(i, d)| {
-            Error::Factorisation(format!("IC(0) with shift {alpha}: pivot {i} is {d}"))
+            Error::Factorisation(format!(
+                "{} with shift {alpha}: pivot {i} is {d}",
+                f.fill.label()
+            ))
         })?;
         std::mem::swap(&mut f.work, &mut f.best);
         Ok(f.finish(alpha))
@@ -759,21 +784,13 @@ fn check_threshold(threshold: f64) -> Result<()> {
 }
 
 impl Factoriser {
-    fn new(a: &CsMat<f64>, ordering: Ic0Ordering, fill: IcFill, par: Par) -> Result<Self> {
+    fn new(a: &CsMat<f64>, options: &Ic0Options) -> Result<Self> {
         if a.cols() != a.rows() {
             return Err(Error::invalid("matrix", "must be square"));
         }
         // A symmetric matrix is its own transpose: a CSC matrix's outer slices are its rows.
         let ip = a.indptr();
-        Self::from_rows(
-            a.rows(),
-            ip.raw_storage(),
-            a.indices(),
-            a.data(),
-            ordering,
-            fill,
-            par,
-        )
+        Self::from_rows(a.rows(), ip.raw_storage(), a.indices(), a.data(), options)
     }
 
     /// From the rows of a symmetric matrix: offsets `ip` (n + 1, possibly not starting at
@@ -783,13 +800,25 @@ impl Factoriser {
         ip: &[usize],
         ind: &[I],
         val: &[f64],
-        ordering: Ic0Ordering,
-        fill: IcFill,
-        par: Par,
+        options: &Ic0Options,
     ) -> Result<Self> {
+        let Ic0Options {
+            ordering,
+            fill,
+            cluster_coupling,
+            par,
+            ..
+        } = *options;
         if u32::try_from(n).is_err() {
             return Err(Error::invalid("matrix", "IC(0) takes fewer than 2^32 rows"));
         }
+        let clusters = match (fill, cluster_coupling) {
+            (IcFill::Zero, Some(t)) => {
+                check_threshold(t)?;
+                Some(Clusters::new(par, n, ip, ind, val, t)).filter(|c| !c.is_empty())
+            }
+            _ => None,
+        };
         let mut split = vec![0];
         let perm = match ordering {
             Ic0Ordering::Natural => None,
@@ -805,7 +834,9 @@ impl Factoriser {
                 } else {
                     parts
                 };
-                let (order, bounds) = partitioned(par, n, ip, ind, val, parts, threshold);
+                let strong = strong_rows(par, n, ip, ind, val, threshold);
+                let (order, bounds) =
+                    partitioned(par, n, ip, ind, &strong, parts, clusters.as_ref());
                 split = bounds;
                 Some(order)
             }
@@ -814,6 +845,7 @@ impl Factoriser {
         let inv = perm.as_ref().map(|p| inverse(p));
         let adj = (fill == IcFill::Level1)
             .then(|| Adjacency::new(par, n, ip, ind, perm.as_deref(), inv.as_deref()));
+        let renumber = |j: usize| inv.as_ref().map_or(j, |v| v[j]);
         let (first, last) = (split[0], split[split.len() - 1]);
         // Level-1 fill (i, j) may not join the interiors of two parts: a row of part p takes
         // fill only in the columns before the parts or from split[p] on (once per row).
@@ -848,13 +880,39 @@ impl Factoriser {
                         d = val[q];
                     }
                 }
-                if let Some(adj) = &adj {
-                    // Mark A's entries, then add j < i coupled to some k < j of row i.
+                if adj.is_some() || clusters.is_some() {
+                    // Mark A's entries (the fill below is added once each).
                     stamp[i] = i as u32;
                     for &j in row.iter() {
                         stamp[j as usize] = i as u32;
                     }
-                    let own = own_start(i);
+                }
+                let own = own_start(i);
+                // (The parts' separator counts the clusters' couplings: none of this fill
+                // joins two parts' interiors.)
+                let mut take = |j: usize| {
+                    if j < i && stamp[j] != i as u32 {
+                        debug_assert!(j < first || j >= own, "cluster fill across parts");
+                        stamp[j] = i as u32;
+                        row.push(j as u32);
+                    }
+                };
+                if let Some(cl) = &clusters {
+                    // Row i takes the union of its cluster's rows, and the members of the
+                    // clusters of its neighbours (the same pairs seen from the other side).
+                    for &c in cl.of(old) {
+                        for q in ip[c as usize] - ip[0]..ip[c as usize + 1] - ip[0] {
+                            take(renumber(ind[q].ix()));
+                        }
+                    }
+                    for q in lo..hi {
+                        for &c in cl.of(ind[q].ix()) {
+                            take(renumber(c as usize));
+                        }
+                    }
+                }
+                if let Some(adj) = &adj {
+                    // Add j < i coupled to some k < j of row i.
                     let a_lower = row.len();
                     for t in 0..a_lower {
                         let k = row[t];
@@ -881,7 +939,7 @@ impl Factoriser {
             (ends, cols, base)
         };
         let init = || -> Scratch {
-            let stamp = if adj.is_some() {
+            let stamp = if adj.is_some() || clusters.is_some() {
                 vec![u32::MAX; n]
             } else {
                 Vec::new()
@@ -1046,12 +1104,9 @@ impl Factoriser {
             let mut step = 1;
             loop {
                 if lo == top {
-                    let name = match self.fill {
-                        IcFill::Zero => "IC(0)",
-                        IcFill::Level1 => "IC(1)",
-                    };
                     return Err(Error::Factorisation(format!(
-                        "{name} failed for every diagonal shift up to {}",
+                        "{} failed for every diagonal shift up to {}",
+                        self.fill.label(),
                         grid_shift(top)
                     )));
                 }
@@ -1362,6 +1417,24 @@ fn factor_rows(
     Ok(())
 }
 
+/// The diagonal of the rows (0 where a row has none).
+fn diagonal_of<I: Ix>(par: Par, n: usize, ip: &[usize], ind: &[I], val: &[f64]) -> Vec<f64> {
+    let o = ip[0];
+    map_rows(par, n, |i| {
+        (ip[i] - o..ip[i + 1] - o)
+            .rev()
+            .find(|&q| ind[q].ix() == i)
+            .map_or(0.0, |q| val[q])
+    })
+}
+
+/// Whether entry `q` (row i, column j != i) couples at >= the threshold whose square is
+/// `t2`: a_ij >= t sqrt(a_ii a_jj)  <=>  a_ij^2 >= t^2 a_ii a_jj (a_ij > 0), no square roots.
+#[inline]
+fn strong_entry(val: f64, t2: f64, dii: f64, djj: f64) -> bool {
+    val > 0.0 && val * val >= t2 * dii * djj
+}
+
 /// Whether each row's strongest normalised coupling reaches `threshold`.
 fn strong_rows<I: Ix>(
     par: Par,
@@ -1372,20 +1445,107 @@ fn strong_rows<I: Ix>(
     threshold: f64,
 ) -> Vec<bool> {
     let o = ip[0];
-    let diag = map_rows(par, n, |i| {
-        (ip[i] - o..ip[i + 1] - o)
-            .rev()
-            .find(|&q| ind[q].ix() == i)
-            .map_or(0.0, |q| val[q])
-    });
-    // a_ij >= t sqrt(a_ii a_jj)  <=>  a_ij^2 >= t^2 a_ii a_jj (a_ij > 0): no square roots.
+    let diag = diagonal_of(par, n, ip, ind, val);
     let t2 = threshold * threshold;
     map_rows(par, n, |i| {
         (ip[i] - o..ip[i + 1] - o).any(|q| {
             let j = ind[q].ix();
-            j != i && val[q] > 0.0 && val[q] * val[q] >= t2 * diag[i] * diag[j]
+            j != i && strong_entry(val[q], t2, diag[i], diag[j])
         })
     })
+}
+
+/// The clusters of [`Ic0Options::cluster_coupling`], in A's numbering: the connected
+/// components of the couplings >= the threshold, those of two rows or more.
+struct Clusters {
+    /// Row -> its cluster (u32::MAX: a row alone).
+    id: Vec<u32>,
+    /// Cluster k's rows, increasing: `members[start[k]..start[k + 1]]`; the clusters in the
+    /// order of their first rows (so they depend on the matrix alone).
+    start: Vec<usize>,
+    members: Vec<u32>,
+}
+
+impl Clusters {
+    fn new<I: Ix>(
+        par: Par,
+        n: usize,
+        ip: &[usize],
+        ind: &[I],
+        val: &[f64],
+        threshold: f64,
+    ) -> Self {
+        let o = ip[0];
+        let diag = diagonal_of(par, n, ip, ind, val);
+        let t2 = threshold * threshold;
+        // The strong entries (i, j != i), found in parallel blocks and joined in order. Both
+        // triangles are read, so that a pair is strong when either of its entries is,
+        // whatever the numbering (a_ij and a_ji may differ in the last bit).
+        let blocks = map_rows(par, n.div_ceil(PATTERN_BLOCK), |b| {
+            let mut pairs = Vec::new();
+            for i in b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK) {
+                for q in ip[i] - o..ip[i + 1] - o {
+                    let j = ind[q].ix();
+                    if j != i && strong_entry(val[q], t2, diag[i], diag[j]) {
+                        pairs.push((i as u32, j as u32));
+                    }
+                }
+            }
+            pairs
+        });
+        // Union-find, sequential over the strong pairs (a few per cent of the rows): each
+        // root is its component's smallest row, whatever the order of the unions.
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        let find = |parent: &mut [u32], mut x: u32| {
+            while parent[x as usize] != x {
+                let up = parent[parent[x as usize] as usize];
+                parent[x as usize] = up;
+                x = up;
+            }
+            x
+        };
+        for &(i, j) in blocks.iter().flatten() {
+            let (ri, rj) = (find(&mut parent, i), find(&mut parent, j));
+            parent[ri.max(rj) as usize] = ri.min(rj);
+        }
+        let mut size = vec![0u32; n];
+        let roots: Vec<u32> = (0..n as u32).map(|i| find(&mut parent, i)).collect();
+        for &r in &roots {
+            size[r as usize] += 1;
+        }
+        // Number the clusters of two or more by their roots, then place their rows.
+        let mut id = vec![u32::MAX; n];
+        let mut start = vec![0];
+        for r in 0..n {
+            if size[r] > 1 {
+                id[r] = (start.len() - 1) as u32;
+                start.push(start[start.len() - 1] + size[r] as usize);
+            }
+        }
+        let mut next = start.clone();
+        let mut members = vec![0u32; start[start.len() - 1]];
+        for (i, &r) in roots.iter().enumerate() {
+            let k = id[r as usize];
+            if k != u32::MAX {
+                id[i] = k;
+                members[next[k as usize]] = i as u32;
+                next[k as usize] += 1;
+            }
+        }
+        Clusters { id, start, members }
+    }
+
+    /// The rows of `row`'s cluster (itself included); empty for a row alone.
+    fn of(&self, row: usize) -> &[u32] {
+        match self.id[row] {
+            u32::MAX => &[],
+            k => &self.members[self.start[k as usize]..self.start[k as usize + 1]],
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.members.is_empty()
+    }
 }
 
 /// The rows with a normalised coupling >= `threshold` first, each group in the natural order.
@@ -1405,13 +1565,31 @@ fn strong_first<I: Ix>(
 
 /// Separator rows of the parts `part`: those coupled to a row of a later part. Interiors of
 /// different parts are then never coupled (of two coupled rows the one in the earlier part
-/// is a separator row), and each boundary between two parts costs one side only.
-fn separator<I: Ix>(par: Par, n: usize, ip: &[usize], ind: &[I], part: &[u32]) -> Vec<bool> {
+/// is a separator row), and each boundary between two parts costs one side only. With
+/// `clusters`, coupled means coupled in the pattern that the clusters' union gives (a row
+/// of a cluster is coupled to its members' neighbours), so that no fill of a cluster has
+/// to be dropped between two parts.
+fn separator<I: Ix>(
+    par: Par,
+    n: usize,
+    ip: &[usize],
+    ind: &[I],
+    part: &[u32],
+    clusters: Option<&Clusters>,
+) -> Vec<bool> {
     let o = ip[0];
+    let row = |i: usize| &ind[ip[i] - o..ip[i + 1] - o];
     map_rows(par, n, |i| {
-        ind[ip[i] - o..ip[i + 1] - o]
-            .iter()
-            .any(|&j| part[j.ix()] > part[i])
+        let later = |j: usize| part[j] > part[i];
+        row(i).iter().any(|&j| later(j.ix()))
+            || clusters.is_some_and(|cl| {
+                cl.of(i)
+                    .iter()
+                    .any(|&c| row(c as usize).iter().any(|&j| later(j.ix())))
+                    || row(i)
+                        .iter()
+                        .any(|&s| cl.of(s.ix()).iter().any(|&c| later(c as usize)))
+            })
     })
 }
 
@@ -1422,21 +1600,22 @@ fn separator<I: Ix>(par: Par, n: usize, ip: &[usize], ind: &[I], part: &[u32]) -
 /// The strong separator rows come first because their order among the strong rows matters
 /// (docs/solvers.md §5): at N = 10^5 (8 parts) this order takes 15 CG iterations where
 /// strong-first takes 14, the whole separator last 18, and the strong separator rows after
-/// the strong interior rows need a shift (33).
+/// the strong interior rows need a shift (33). `strong`: [`strong_rows`] at the order's
+/// threshold.
 fn partitioned<I: Ix>(
     par: Par,
     n: usize,
     ip: &[usize],
     ind: &[I],
-    val: &[f64],
+    strong: &[bool],
     parts: usize,
-    threshold: f64,
+    clusters: Option<&Clusters>,
 ) -> (Vec<usize>, Vec<usize>) {
     let parts = parts.clamp(1, n.max(1));
     let count = |s: &[bool]| s.iter().filter(|&&b| b).count();
     // Index ranges: slabs for particles in lattice (or any spatially sorted) order.
     let mut part: Vec<u32> = (0..n).map(|i| (i * parts / n) as u32).collect();
-    let mut sep = separator(par, n, ip, ind, &part);
+    let mut sep = separator(par, n, ip, ind, &part, clusters);
     if count(&sep) * 4 > n {
         // Ranges of a breadth-first order: shells of the graph, whatever the row order (on a
         // periodic lattice, rings about a row).
@@ -1444,13 +1623,12 @@ fn partitioned<I: Ix>(
         for (k, &i) in bfs_order(n, ip, ind).iter().enumerate() {
             shells[i] = (k * parts / n) as u32;
         }
-        let shell_sep = separator(par, n, ip, ind, &shells);
+        let shell_sep = separator(par, n, ip, ind, &shells, clusters);
         if count(&shell_sep) < count(&sep) {
             part = shells;
             sep = shell_sep;
         }
     }
-    let strong = strong_rows(par, n, ip, ind, val, threshold);
     let mut order: Vec<usize> = (0..n).filter(|&i| sep[i] && strong[i]).collect();
     let mut bounds = vec![order.len(); parts + 1];
     for i in (0..n).filter(|&i| !sep[i]) {

@@ -125,6 +125,9 @@ pub struct PrecondSettings {
     /// uses it too: pass the previous shift of the same kind (a hint far above the shift
     /// that is needed costs a factorisation for each grid point galloped down).
     pub ic0_shift_hint: Option<f64>,
+    /// IC(0) in blocks of strongly coupled particles ([`Ic0Options::cluster_coupling`],
+    /// default [`Ic0Options::CLUSTER_COUPLING`]); `None`: pointwise IC(0). IC(1) ignores it.
+    pub ic0_cluster_coupling: Option<f64>,
     /// Elimination order of IC(1) (default [`Ic0Ordering::Natural`]: with the level-1 fill
     /// the strong-first order of IC(0) buys nothing and makes the factor larger).
     pub ic1_ordering: Ic0Ordering,
@@ -152,6 +155,7 @@ impl PrecondSettings {
             },
             fill,
             shift_hint: self.ic0_shift_hint,
+            cluster_coupling: self.ic0_cluster_coupling,
             par,
         }
     }
@@ -175,6 +179,7 @@ impl Default for PrecondSettings {
             block_overlap_coupling: 0.2,
             ic0_ordering: Ic0Ordering::DEFAULT,
             ic0_shift_hint: None,
+            ic0_cluster_coupling: Some(Ic0Options::CLUSTER_COUPLING),
             ic1_ordering: Ic0Ordering::Natural,
             ic_keep_pattern: None,
         }
