@@ -429,7 +429,9 @@ impl Report {
              whole mass-conserving step timed as one sequence (configuration, weights, \
              preconditioner, solve); `cold`: iterations of the previous step's solve from \
              xdot = v; `res`: ||v − A xdot||/||v|| by a fresh application. `pc`: ic0 \
-             (incomplete Cholesky, zero fill), ic1 (level-1 fill; 2D only), block-jacobi \
+             (incomplete Cholesky, zero fill; since 2026-12-18 15:00 UTC in blocks of \
+             close particles, `Ic0Options::cluster_coupling`), ic1 (level-1 fill; 2D \
+             only), block-jacobi \
              (overlapping, for comparison; small N only).\n",
         );
         let _ = writeln!(

@@ -289,7 +289,7 @@ impl<const D: usize> NeighbourSearch<D> for CellList<D> {
         self.for_each_run(point, radius, |run| out.extend_from_slice(run));
     }
 
-    /// The cell coordinates of `point` as [`CellList::for_each_run`] computes them (not
+    /// The cell coordinates of `point` as `CellList::for_each_run` computes them (not
     /// wrapped or clamped: they alone, with the radius, decide the cells visited), in mixed
     /// radix with one cell of margin on each side; `None` beyond the margin.
     fn candidate_key(&self, point: &[f64; D], _radius: f64) -> Option<u64> {

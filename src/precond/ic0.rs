@@ -162,7 +162,11 @@ impl Default for Ic0Options {
 /// Incomplete Cholesky with zero fill, L L^T ~ P A P^T on the pattern of the (permuted)
 /// lower triangle of A, for an [`Ic0Ordering`] P; by default ([`Ic0::new`],
 /// [`Ic0Ordering::DEFAULT`]) the strongly coupled rows first, which on sheared particle
-/// distributions needs no shift and halves CG's iterations (docs/solvers.md §5). With
+/// distributions needs no shift and halves CG's iterations (docs/solvers.md §5), and in
+/// blocks of clusters of strongly coupled rows ([`Ic0Options::cluster_coupling`]: the
+/// pattern of each cluster's rows is the union of theirs), which keeps the iterations from
+/// growing with N where particles crowd together (13 → 16 from N = 10^4 to 10^5 on the
+/// sheared lattices of docs/solvers.md §5, against 14 → 33 pointwise). With
 /// [`Ic0Options::fill`] = [`IcFill::Level1`] the same factoriser keeps the level-1 fill as
 /// well (IC(1), the preconditioner `ic1`); everything below holds for both.
 ///

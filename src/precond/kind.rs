@@ -20,7 +20,9 @@ pub enum PrecondKind {
     Jacobi,
     /// Symmetric SOR.
     Ssor,
-    /// Incomplete Cholesky, zero fill (symmetric methods).
+    /// Incomplete Cholesky, zero fill (symmetric methods), in blocks of strongly coupled
+    /// particles ([`PrecondSettings::ic0_cluster_coupling`]; see
+    /// [`Ic0Options::cluster_coupling`]).
     Ic0,
     /// Incomplete Cholesky with level-1 fill ([`IcFill::Level1`]; symmetric methods): a
     /// larger factor than IC(0), and robust where particles cluster.
