@@ -38,7 +38,7 @@ pub struct SolveArgs {
     #[arg(long, default_value = "cg", value_parser = parse_method)]
     pub solver: Method,
     /// Preconditioner: none, jacobi, ssor, ic0, ic1, ilu0, chebyshev, block-jacobi, exact
-    /// [default: ic1 in 2D and block-jacobi in 3D for cg and minres, ilu0 for gmres and
+    /// [default: ic1 in 2D and ic0 in 3D for cg and minres, ilu0 for gmres and
     /// bicgstab, none for direct].
     #[arg(long, value_parser = parse_precond)]
     pub precond: Option<PrecondKind>,
@@ -92,12 +92,13 @@ impl Field {
 
 /// The preconditioner used when none is named: for the symmetric methods in 2D, IC with
 /// level-1 fill (fewest iterations and fastest on every 2D configuration measured,
-/// docs/solvers.md §5); in 3D its factor grows too large, and overlapping block Jacobi is the
-/// one whose iterations do not depend on the configuration.
+/// docs/solvers.md §5); in 3D its factor grows too large, and IC(0) in blocks of close
+/// particles is the fastest (10-15 iterations on the sheared 10^5 lattice in the lattice,
+/// a shuffled and a Morton order, 3.4-4.6x faster than overlapping block Jacobi).
 fn default_precond(method: Method, dim: usize) -> PrecondKind {
     match method {
         Method::Cg | Method::Minres if dim == 2 => PrecondKind::Ic1,
-        Method::Cg | Method::Minres => PrecondKind::BlockJacobi,
+        Method::Cg | Method::Minres => PrecondKind::Ic0,
         Method::Gmres | Method::Bicgstab => PrecondKind::Ilu0,
         Method::Direct => PrecondKind::None,
     }
