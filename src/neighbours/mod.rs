@@ -16,7 +16,7 @@ pub(crate) use cell_list::CellStorage;
 pub use kdtree::KdTreeSearch;
 pub(crate) use list::ListBuffers;
 pub use list::NeighbourList;
-pub use order::morton_order;
+pub use order::{hilbert_order, morton_order};
 
 /// A spatial index that proposes candidate neighbours.
 pub trait NeighbourSearch<const D: usize>: Sync {
