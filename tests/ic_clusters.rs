@@ -5,11 +5,10 @@
 
 mod common;
 
-use common::{config2, dense_ic, dense_permuted, shear_field};
-use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, PrecondKind};
+use common::{cg_shear_iterations, config2, dense_ic, dense_permuted, solve_cli_lattice};
+use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, PrecondKind, PrecondSettings};
 use lmc_sph::prelude::*;
-use lmc_sph::problems::{arrange, shear_map, unit_box_particles, Arrangement};
-use lmc_sph::solver::{Method, SolverOptions, VelocitySolver, VelocitySolverConfig};
+use lmc_sph::problems::Arrangement;
 
 /// The pattern of block IC(0) by its definition, brute force on the dense P A P^T: the
 /// clusters are the connected components of the pairs with b_ij >= t sqrt(b_ii b_jj); the
@@ -172,35 +171,11 @@ fn cluster_coupling_is_checked_and_none_is_pointwise() {
 #[test]
 fn ic0_iterations_do_not_grow_from_1e4_to_1e5() {
     let iters = |n: usize, cluster_coupling: Option<f64>| {
-        let mut pos = arrange::<2>(Arrangement::Perturbed, n, 1).unwrap();
-        shear_map(&mut pos, 1.0).unwrap();
-        let domain = Domain::<2>::periodic_unit();
-        domain.wrap_all(&mut pos).unwrap();
-        let c = Configuration::new(
-            unit_box_particles(pos, 1.0).unwrap(),
-            domain,
-            Kernel::new(KernelKind::Gaussian, 2).unwrap(),
-            Par::Rayon,
-        )
-        .unwrap();
-        let v = shear_field(&c);
-        let mut cfg = VelocitySolverConfig {
-            method: Method::Cg,
-            precond: PrecondKind::Ic0,
-            options: SolverOptions {
-                rtol: 1e-10,
-                max_iter: 500,
-                ..Default::default()
-            },
+        let settings = PrecondSettings {
+            ic0_cluster_coupling: cluster_coupling,
             ..Default::default()
         };
-        cfg.settings.ic0_cluster_coupling = cluster_coupling;
-        let mut x = vec![0.0; v.len()];
-        VelocitySolver::new(cfg, Par::Rayon)
-            .unwrap()
-            .solve(&c, &v, &mut x, 2)
-            .unwrap()
-            .iterations
+        cg_shear_iterations(&solve_cli_lattice(n), PrecondKind::Ic0, settings)
     };
     let base = iters(10_000, Some(Ic0Options::CLUSTER_COUPLING));
     let pointwise_base = iters(10_000, None);

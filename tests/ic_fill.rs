@@ -4,12 +4,13 @@
 
 mod common;
 
-use common::{config2, dense_ic, dense_permuted, random_field, shear_field};
+use common::{
+    cg_shear_iterations, config2, dense_ic, dense_permuted, random_field, solve_cli_lattice,
+};
 use lmc_sph::operator::CachedWeights;
 use lmc_sph::precond::{Ic0, Ic0Options, Ic0Ordering, IcFill, PrecondKind, Preconditioner};
 use lmc_sph::prelude::*;
-use lmc_sph::problems::{arrange, shear_map, unit_box_particles, Arrangement};
-use lmc_sph::solver::{Method, SolverOptions, VelocitySolver, VelocitySolverConfig};
+use lmc_sph::problems::Arrangement;
 
 /// The level-1 pattern by its definition, brute force: (i, j), j <= i, if b_ij != 0 or some
 /// k < j has b_ik != 0 and b_jk != 0.
@@ -193,42 +194,14 @@ fn ic_from_weights_is_the_factor_of_the_sprs_matrix() {
 
 /// The problem through `VelocitySolver` (CG to 1e-10 on both norms, shear field,
 /// Gaussian h = Delta, perturbed lattice seed 1 sheared to T = 1), at the lattices the CLI
-/// makes for N = 10^4 (100 x 100), 40960 (160 x 256, where IC(0) needs a shift and ~4x the
-/// iterations) and 10^5 (250 x 400): CG + ic1's count does not grow by more than 1.5x from
-/// the first (measured: 7 at each; ic0 takes 14, 55 and 33). Deterministic counts, no
-/// timing.
+/// makes for N = 10^4 (100 x 100), 40960 (160 x 256, where pointwise IC(0) needs a shift and
+/// ~5x the iterations) and 10^5 (250 x 400): CG + ic1's count does not grow by more than 1.5x
+/// from the first (measured: 7, 8 and 7; pointwise ic0 takes 14, 69 and 33, ic0 in blocks
+/// 13, 16 and 16, `tests/ic_clusters.rs`). Deterministic counts, no timing.
 #[test]
 fn ic1_iterations_do_not_grow_from_1e4_to_1e5() {
-    let iters = |n: usize| {
-        let mut pos = arrange::<2>(Arrangement::Perturbed, n, 1).unwrap();
-        shear_map(&mut pos, 1.0).unwrap();
-        let domain = Domain::<2>::periodic_unit();
-        domain.wrap_all(&mut pos).unwrap();
-        let c = Configuration::new(
-            unit_box_particles(pos, 1.0).unwrap(),
-            domain,
-            Kernel::new(KernelKind::Gaussian, 2).unwrap(),
-            Par::Rayon,
-        )
-        .unwrap();
-        let v = shear_field(&c);
-        let cfg = VelocitySolverConfig {
-            method: Method::Cg,
-            precond: PrecondKind::Ic1,
-            options: SolverOptions {
-                rtol: 1e-10,
-                max_iter: 500,
-                ..Default::default()
-            },
-            ..Default::default()
-        };
-        let mut x = vec![0.0; v.len()];
-        VelocitySolver::new(cfg, Par::Rayon)
-            .unwrap()
-            .solve(&c, &v, &mut x, 2)
-            .unwrap()
-            .iterations
-    };
+    let iters =
+        |n: usize| cg_shear_iterations(&solve_cli_lattice(n), PrecondKind::Ic1, Default::default());
     let base = iters(10_000);
     for n in [40_960, 100_000] {
         let it = iters(n);

@@ -33,6 +33,46 @@ pub fn config2_par(
     Configuration::new(p, domain, Kernel::new(kind, 2).unwrap(), par).unwrap()
 }
 
+/// The sheared lattice of `lmc-sph solve --n N --sheared-to 1` (perturbed, seed 1, moved to
+/// T = 1, Gaussian h = spacing), on which the growth targets are stated.
+pub fn solve_cli_lattice(n: usize) -> Configuration<2> {
+    let mut pos = arrange::<2>(Arrangement::Perturbed, n, 1).unwrap();
+    shear_map(&mut pos, 1.0).unwrap();
+    let domain = Domain::<2>::periodic_unit();
+    domain.wrap_all(&mut pos).unwrap();
+    let p = unit_box_particles(pos, 1.0).unwrap();
+    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+    Configuration::new(p, domain, kernel, Par::Rayon).unwrap()
+}
+
+/// Iterations of CG with `precond` (and `settings`) through `VelocitySolver` on the shear
+/// field of `c`, from zero to 1e-10 (cap 500): the count `lmc-sph solve` reports.
+pub fn cg_shear_iterations(
+    c: &Configuration<2>,
+    precond: lmc_sph::precond::PrecondKind,
+    settings: lmc_sph::precond::PrecondSettings,
+) -> usize {
+    use lmc_sph::solver::{Method, SolverOptions, VelocitySolver, VelocitySolverConfig};
+    let v = shear_field(c);
+    let cfg = VelocitySolverConfig {
+        method: Method::Cg,
+        precond,
+        options: SolverOptions {
+            rtol: 1e-10,
+            max_iter: 500,
+            ..Default::default()
+        },
+        settings,
+        ..Default::default()
+    };
+    let mut x = vec![0.0; v.len()];
+    VelocitySolver::new(cfg, Par::Rayon)
+        .unwrap()
+        .solve(c, &v, &mut x, 2)
+        .unwrap()
+        .iterations
+}
+
 /// The shear field v = (0, sin 2 pi x) at the particles, row-major.
 pub fn shear_field(c: &Configuration<2>) -> Vec<f64> {
     c.particles()
