@@ -816,12 +816,18 @@ impl Factoriser {
         if u32::try_from(n).is_err() {
             return Err(Error::invalid("matrix", "IC(0) takes fewer than 2^32 rows"));
         }
-        let clusters = match (fill, cluster_coupling) {
-            (IcFill::Zero, Some(t)) => {
+        let cluster_coupling = cluster_coupling.filter(|_| fill == IcFill::Zero);
+        // The diagonal, read once for the clusters and the strong-first orders.
+        let diag = match (cluster_coupling, ordering) {
+            (None, Ic0Ordering::Natural | Ic0Ordering::ReverseCuthillMcKee) => Vec::new(),
+            _ => diagonal_of(par, n, ip, ind, val),
+        };
+        let clusters = match cluster_coupling {
+            Some(t) => {
                 check_threshold(t)?;
-                Some(Clusters::new(par, n, ip, ind, val, t)).filter(|c| !c.is_empty())
+                Some(Clusters::new(par, n, ip, ind, val, &diag, t)).filter(|c| !c.is_empty())
             }
-            _ => None,
+            None => None,
         };
         let mut split = vec![0];
         let perm = match ordering {
@@ -829,7 +835,7 @@ impl Factoriser {
             Ic0Ordering::ReverseCuthillMcKee => Some(rcm(n, ip, ind)),
             Ic0Ordering::StrongFirst { threshold } => {
                 check_threshold(threshold)?;
-                Some(strong_first(par, n, ip, ind, val, threshold))
+                Some(strong_first(par, n, ip, ind, val, &diag, threshold))
             }
             Ic0Ordering::Partitioned { parts, threshold } => {
                 check_threshold(threshold)?;
@@ -838,7 +844,7 @@ impl Factoriser {
                 } else {
                     parts
                 };
-                let strong = strong_rows(par, n, ip, ind, val, threshold);
+                let strong = strong_rows(par, n, ip, ind, val, &diag, threshold);
                 let (order, bounds) =
                     partitioned(par, n, ip, ind, &strong, parts, clusters.as_ref());
                 split = bounds;
@@ -1439,17 +1445,18 @@ fn strong_entry(val: f64, t2: f64, dii: f64, djj: f64) -> bool {
     val > 0.0 && val * val >= t2 * dii * djj
 }
 
-/// Whether each row's strongest normalised coupling reaches `threshold`.
+/// Whether each row's strongest normalised coupling reaches `threshold` (`diag`: the
+/// rows' [`diagonal_of`]).
 fn strong_rows<I: Ix>(
     par: Par,
     n: usize,
     ip: &[usize],
     ind: &[I],
     val: &[f64],
+    diag: &[f64],
     threshold: f64,
 ) -> Vec<bool> {
     let o = ip[0];
-    let diag = diagonal_of(par, n, ip, ind, val);
     let t2 = threshold * threshold;
     map_rows(par, n, |i| {
         (ip[i] - o..ip[i + 1] - o).any(|q| {
@@ -1471,16 +1478,17 @@ struct Clusters {
 }
 
 impl Clusters {
+    /// `diag`: the rows' [`diagonal_of`].
     fn new<I: Ix>(
         par: Par,
         n: usize,
         ip: &[usize],
         ind: &[I],
         val: &[f64],
+        diag: &[f64],
         threshold: f64,
     ) -> Self {
         let o = ip[0];
-        let diag = diagonal_of(par, n, ip, ind, val);
         let t2 = threshold * threshold;
         // The strong entries (i, j != i), found in parallel blocks and joined in order. Both
         // triangles are read, so that a pair is strong when either of its entries is,
@@ -1559,9 +1567,10 @@ fn strong_first<I: Ix>(
     ip: &[usize],
     ind: &[I],
     val: &[f64],
+    diag: &[f64],
     threshold: f64,
 ) -> Vec<usize> {
-    let strong = strong_rows(par, n, ip, ind, val, threshold);
+    let strong = strong_rows(par, n, ip, ind, val, diag, threshold);
     let mut order: Vec<usize> = (0..n).filter(|&i| strong[i]).collect();
     order.extend((0..n).filter(|&i| !strong[i]));
     order
