@@ -881,8 +881,7 @@ impl Factoriser {
                 let mut d = 0.0;
                 row.clear();
                 for q in lo..hi {
-                    let j = ind[q].ix();
-                    let j = inv.as_ref().map_or(j, |v| v[j]);
+                    let j = renumber(ind[q].ix());
                     if j < i {
                         row.push(j as u32);
                         dense[j] = val[q];
