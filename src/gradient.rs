@@ -1,4 +1,5 @@
-//! SPH estimates of the velocity gradient (grad v)_i, `G[l][k]` = d v_l / d x_k.
+//! SPH estimates of the velocity gradient (grad v)_i, `G[l][k]` = d v_l / d x_k, and of the
+//! gradient of any per-particle field.
 //!
 //! Both are difference forms, sum_j m_j (v_j - v_i) (x) grad_i W_ij, so a constant field has
 //! zero gradient exactly; they differ in the normalisation:
@@ -32,14 +33,25 @@ pub fn velocity_gradient<const D: usize>(
     kind: GradientKind,
     grad: &mut [f64],
 ) {
+    field_gradient::<D, D>(config, v, kind, grad);
+}
+
+/// The gradient of a field of `W` components per particle: `grad[i * W * D + l * D + k] =
+/// d f_l / d x_k` at particle i, from `f` (row-major N x W). `W = 1` is a scalar's gradient.
+pub fn field_gradient<const D: usize, const W: usize>(
+    config: &Configuration<D>,
+    f: &[f64],
+    kind: GradientKind,
+    grad: &mut [f64],
+) {
     let pos = config.particles().positions();
     let m = config.particles().masses();
     let h = config.particles().h();
     let kernel = config.kernel();
     let domain = config.domain();
     let list = config.neighbours();
-    for_each_row(config.par(), grad, D * D, |i, g| {
-        let mut num = [[0.0; D]; D];
+    for_each_row(config.par(), grad, W * D, |i, g| {
+        let mut num = [[0.0; D]; W];
         let mut mom = [[0.0; D]; D];
         for &j in list.row(i) {
             let j = j as usize;
@@ -54,20 +66,24 @@ pub fn velocity_gradient<const D: usize>(
                 let (a, b) = (kernel.gradient(&dx, h[i]), kernel.gradient(&dx, h[j]));
                 std::array::from_fn(|k| 0.5 * (a[k] + b[k]))
             };
-            for l in 0..D {
-                let dv = v[j * D + l] - v[i * D + l];
+            for l in 0..W {
+                let df = f[j * W + l] - f[i * W + l];
                 for k in 0..D {
-                    num[l][k] += m[j] * dv * gw[k];
+                    num[l][k] += m[j] * df * gw[k];
+                }
+            }
+            for l in 0..D {
+                for k in 0..D {
                     // (x_j - x_i)_l = -dx_l.
                     mom[l][k] -= m[j] * dx[l] * gw[k];
                 }
             }
         }
-        // For a linear field v = B x, v_j - v_i = -B dx, so num = B mom: B = num mom^-1.
+        // For a linear field f = B x, f_j - f_i = -B dx, so num = B mom: B = num mom^-1.
         match kind {
             GradientKind::Normalised => {
                 let tr: f64 = (0..D).map(|k| mom[k][k]).sum::<f64>() / D as f64;
-                for l in 0..D {
+                for l in 0..W {
                     for k in 0..D {
                         g[l * D + k] = num[l][k] / tr;
                     }
@@ -75,7 +91,7 @@ pub fn velocity_gradient<const D: usize>(
             }
             GradientKind::Corrected => {
                 let inv = invert(&mom);
-                for l in 0..D {
+                for l in 0..W {
                     for k in 0..D {
                         g[l * D + k] = (0..D).map(|a| num[l][a] * inv[a][k]).sum();
                     }

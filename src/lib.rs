@@ -68,6 +68,7 @@ pub mod diagnostics;
 pub mod error;
 pub mod geometry;
 pub mod gradient;
+pub mod hydro;
 pub mod integrate;
 pub mod io;
 pub mod kernel;

@@ -44,6 +44,14 @@ pub trait Named: Copy + Sized + 'static {
     }
 }
 
+/// Serialises a named variant as its name (for `#[serde(serialize_with = ...)]`).
+pub fn serialize_name<T: Named, S: serde::Serializer>(
+    t: &T,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(t.name())
+}
+
 /// The names of every variant of `T`, in declaration order.
 pub fn names<T: Named>() -> Vec<&'static str> {
     T::all().iter().map(|&k| k.name()).collect()

@@ -1,17 +1,22 @@
-//! Files: Matrix Market export, CSV particle tables, JSON metadata, PNG figures. Floats are written in
-//! Rust's shortest round-trip form, so every value reads back bit-exact.
+//! Files: Matrix Market export, CSV particle tables, JSON metadata, PNG figures (Fig. 1, density
+//! errors, generic x–y panels), VTK snapshots for ParaView. Floats are written in Rust's shortest
+//! round-trip form (VTK: binary `Float64`), so every value reads back bit-exact.
 
 mod csv;
 mod matrix_market;
+mod panels;
 mod plot;
 pub mod snapshot;
+pub mod vtk;
 
 pub use csv::{read_csv, write_csv, CsvTable};
 pub use matrix_market::{read_matrix_market, write_matrix_market};
+pub use panels::{plot_panels, PanelsOptions, XyPanel, XySeries, XyStyle};
 pub use plot::{
     plot_density_error, plot_fig1, viridis, DensityErrorOptions, DensityErrorSeries, Fig1Options,
     PanelData,
 };
+pub use vtk::{read_vtu, write_pvd, write_vtu, VtkField, VtuData};
 
 use std::path::Path;
 

@@ -93,7 +93,7 @@ impl Default for DensityErrorOptions {
 }
 
 /// Registers the embedded font once; plotters' ab_glyph backend has no other source of glyphs.
-fn ensure_font() -> Result<()> {
+pub(super) fn ensure_font() -> Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
@@ -110,11 +110,12 @@ fn ensure_font() -> Result<()> {
 }
 
 /// A drawing error as the crate's I/O error on `path`.
-fn draw_err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> Error + '_ {
+pub(super) fn draw_err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> Error + '_ {
     move |e| Error::io(path, std::io::Error::other(format!("drawing failed: {e}")))
 }
 
-fn check_size(width: u32, height: u32) -> Result<()> {
+/// Checks an image size in pixels (width 200..=10000, height 150..=10000).
+pub(super) fn check_size(width: u32, height: u32) -> Result<()> {
     if !(200..=10_000).contains(&width) || !(150..=10_000).contains(&height) {
         return Err(Error::invalid(
             "image size",
@@ -284,8 +285,9 @@ pub fn plot_fig1(
     Ok(())
 }
 
-/// Colours of the schemes in [`plot_density_error`], in order.
-const SERIES_COLOURS: [RGBColor; 4] = [
+/// Colours of the schemes in [`plot_density_error`], in order; also the colour list of
+/// [`super::plot_panels`].
+pub(super) const SERIES_COLOURS: [RGBColor; 4] = [
     RGBColor(214, 39, 40),
     RGBColor(31, 119, 180),
     RGBColor(44, 160, 44),

@@ -1,6 +1,6 @@
 //! Snapshots of a run: a CSV table of the particles (`id,x,y[,z],mass,h,rho,vx,vy[,vz],
-//! xdot_x,xdot_y[,xdot_z]`) and a JSON file of metadata beside it, both bit-exact, enough to
-//! restart a run exactly where it was written.
+//! xdot_x,xdot_y[,xdot_z]`, and `u,P` for a hydrodynamic run) and a JSON file of metadata
+//! beside it, both bit-exact, enough to restart a run exactly where it was written.
 
 use std::path::{Path, PathBuf};
 
@@ -78,16 +78,30 @@ pub struct Snapshot {
     pub v: Vec<f64>,
     /// Particle velocities.
     pub xdot: Vec<f64>,
+    /// Specific internal energies and pressures (hydrodynamic runs only).
+    pub hydro: Option<HydroColumns>,
+}
+
+/// The columns a hydrodynamic snapshot adds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HydroColumns {
+    /// Specific internal energies u.
+    pub u: Vec<f64>,
+    /// Pressures P.
+    pub p: Vec<f64>,
 }
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 
-fn header(d: usize) -> Vec<String> {
+fn header(d: usize, hydro: bool) -> Vec<String> {
     let mut h = vec!["id".to_string()];
     h.extend(AXES[..d].iter().map(|s| s.to_string()));
     h.extend(["mass", "h", "rho"].map(String::from));
     h.extend(AXES[..d].iter().map(|s| format!("v{s}")));
     h.extend(AXES[..d].iter().map(|s| format!("xdot_{s}")));
+    if hydro {
+        h.extend(["u", "P"].map(String::from));
+    }
     h
 }
 
@@ -100,6 +114,19 @@ pub fn meta_path(csv: &Path) -> PathBuf {
 pub fn write_snapshot(csv: &Path, snap: &Snapshot) -> Result<()> {
     let d = snap.meta.dimension;
     let n = snap.masses.len();
+    for (what, len, want) in [
+        ("snapshot positions", snap.positions.len(), n * d),
+        ("snapshot smoothing lengths", snap.h.len(), n),
+        ("snapshot densities", snap.rho.len(), n),
+        ("snapshot velocities", snap.v.len(), n * d),
+        ("snapshot particle velocities", snap.xdot.len(), n * d),
+    ] {
+        crate::error::check_len(what, want, len)?;
+    }
+    if let Some(hc) = &snap.hydro {
+        crate::error::check_len("snapshot internal energies", n, hc.u.len())?;
+        crate::error::check_len("snapshot pressures", n, hc.p.len())?;
+    }
     let rows = (0..n)
         .map(|i| {
             let mut r = vec![i as f64];
@@ -107,13 +134,16 @@ pub fn write_snapshot(csv: &Path, snap: &Snapshot) -> Result<()> {
             r.extend([snap.masses[i], snap.h[i], snap.rho[i]]);
             r.extend_from_slice(&snap.v[i * d..(i + 1) * d]);
             r.extend_from_slice(&snap.xdot[i * d..(i + 1) * d]);
+            if let Some(hc) = &snap.hydro {
+                r.extend([hc.u[i], hc.p[i]]);
+            }
             r
         })
         .collect();
     write_csv(
         csv,
         &CsvTable {
-            header: header(d),
+            header: header(d, snap.hydro.is_some()),
             rows,
         },
     )?;
@@ -136,7 +166,8 @@ pub fn read_snapshot(csv: &Path) -> Result<Snapshot> {
         });
     }
     let table = read_csv(csv)?;
-    if table.header != header(d) {
+    let hydro = table.header == header(d, true);
+    if !hydro && table.header != header(d, false) {
         return Err(Error::Parse {
             path: csv.into(),
             reason: format!("unexpected header {:?}", table.header),
@@ -164,6 +195,10 @@ pub fn read_snapshot(csv: &Path) -> Result<Snapshot> {
         rho: col(3 + d),
         v: block(4 + d),
         xdot: block(4 + 2 * d),
+        hydro: hydro.then(|| HydroColumns {
+            u: col(4 + 3 * d),
+            p: col(5 + 3 * d),
+        }),
         meta,
     })
 }

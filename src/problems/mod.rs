@@ -1,15 +1,19 @@
-//! Initial conditions: particle arrangements, glasses, the Cartesian shear flow and a random
-//! velocity field.
+//! Initial conditions: particle arrangements, glasses, the Cartesian shear flow, a random
+//! velocity field, the Sod shock tube and the Gresho–Chan vortex.
 
 mod arrangement;
 mod fields;
 mod glass;
+mod gresho;
 mod shear;
+mod sod;
 
 pub use arrangement::{arrange, lattice_dims, Arrangement};
 pub use fields::random_field;
 pub use glass::{glass, glass_quality, GlassOptions, GlassQuality, GlassStart};
+pub use gresho::{gresho_polar, gresho_pressure, gresho_velocity, gresho_vphi, GRESHO_CENTRE};
 pub use shear::{shear_map, shear_velocity, unit_box_particles};
+pub use sod::{sod, InitialState, SodSetup, SOD_LEFT, SOD_RIGHT};
 
 use crate::error::Result;
 use crate::kernel::KernelKind;

@@ -1,5 +1,8 @@
 //! Drivers that tie a scheme, an integrator, diagnostics and output together.
 
+pub mod gresho;
+pub mod hydro;
 pub mod shear;
+pub mod sod;
 
 pub use shear::{run_shear, ShearOptions, ShearResult, ShearRun};

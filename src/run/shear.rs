@@ -88,7 +88,7 @@ fn ser_display<T: std::fmt::Display, S: serde::Serializer>(
 ) -> std::result::Result<S::Ok, S::Error> {
     s.serialize_str(&t.to_string())
 }
-fn ser_schemes<S: serde::Serializer>(
+pub(crate) fn ser_schemes<S: serde::Serializer>(
     v: &[SchemeKind],
     s: S,
 ) -> std::result::Result<S::Ok, S::Error> {
@@ -99,7 +99,7 @@ fn ser_schemes<S: serde::Serializer>(
     }
     seq.end()
 }
-fn ser_solver<S: serde::Serializer>(
+pub(crate) fn ser_solver<S: serde::Serializer>(
     c: &VelocitySolverOptions,
     s: S,
 ) -> std::result::Result<S::Ok, S::Error> {
@@ -564,6 +564,7 @@ fn output<const D: usize>(
             VelocityMode::Evolved => v.to_vec(),
         },
         xdot,
+        hydro: None,
     };
     scheme.recycle(config);
     Ok(snapshot)

@@ -20,6 +20,7 @@ mod rng;
 mod cli;
 mod glass;
 mod gradient;
+mod hydro;
 mod ic_clusters;
 mod ic_fill;
 mod ic_refactor;

@@ -6,10 +6,13 @@
 
 mod bench;
 mod configuration;
+mod gresho;
+mod hydro_args;
 mod operator;
 mod parse;
 mod report;
 mod shear;
+mod sod;
 mod solve;
 mod solver_args;
 
@@ -39,6 +42,12 @@ enum Command {
     /// The paper's Cartesian shear test (Fig. 1): standard and mass-conserving SPH from the
     /// same start, density errors against time, figures and snapshots.
     Shear(shear::ShearArgs),
+    /// The Sod shock tube with pressure, viscosity and energy: both schemes against the exact
+    /// Riemann solution (L1 errors of density, velocity and pressure), figure and snapshots.
+    Sod(sod::SodArgs),
+    /// The Gresho–Chan vortex: both schemes against the steady exact solution (L1 of v_phi,
+    /// density noise, conservation), optionally the convergence with N.
+    Gresho(gresho::GreshoArgs),
     /// The performance report: memory-bandwidth triad, every stage of a mass-conserving and a
     /// standard step, one application per operator strategy, 1 and 2 threads, memory per
     /// particle; printed and written as markdown (out/benchmarks.md by default).
@@ -73,6 +82,8 @@ fn main() -> ExitCode {
         Command::Operator(args) => operator::run(&args),
         Command::Solve(args) => solve::run(&args),
         Command::Shear(args) => shear::run(&args),
+        Command::Sod(args) => sod::run(&args),
+        Command::Gresho(args) => gresho::run(&args),
         Command::Bench(args) => bench::run(&args),
     };
     match result {

@@ -27,6 +27,17 @@ pub enum Schemes {
     MassConserving,
 }
 
+impl Schemes {
+    /// The schemes, in order.
+    pub fn kinds(self) -> Vec<SchemeKind> {
+        match self {
+            Schemes::Both => SchemeKind::ALL.to_vec(),
+            Schemes::Standard => vec![SchemeKind::Standard],
+            Schemes::MassConserving => vec![SchemeKind::MassConserving],
+        }
+    }
+}
+
 /// Flags of `lmc-sph shear`. The defaults reproduce the paper's Fig. 1.
 #[derive(Debug, Clone, Args)]
 pub struct ShearArgs {
@@ -87,11 +98,7 @@ pub fn options(args: &ShearArgs) -> ShearOptions {
         solver: args.solve.options(SolverOptions::default().restart),
         velocity: args.velocity,
         gradient: args.gradient,
-        schemes: match args.scheme {
-            Schemes::Both => SchemeKind::ALL.to_vec(),
-            Schemes::Standard => vec![SchemeKind::Standard],
-            Schemes::MassConserving => vec![SchemeKind::MassConserving],
-        },
+        schemes: args.scheme.kinds(),
         diag_every: args.diag_every,
         snapshot_times,
         figure_time: 1.0_f64.min(args.t_end),

@@ -1,0 +1,134 @@
+//! The loops over pairs: the fast one over the configuration's neighbour lists (rows in
+//! parallel, each summed in its list's ascending order, so deterministic), and the plain
+//! O(N^2) reference beside it. Both call [`momentum_energy`] on the same pairs in the same
+//! order, so they agree bit for bit.
+
+use super::pair::{momentum_energy, PairTerms, Side};
+use crate::configuration::Configuration;
+use crate::geometry::Domain;
+use crate::kernel::Kernel;
+use crate::neighbours::interacts;
+use crate::par::for_each_row;
+
+/// The per-particle fields the pair function reads (all of length N, `v` N x D).
+#[derive(Clone, Copy, Debug)]
+pub struct HydroFields<'a> {
+    /// Fluid velocities, N x D.
+    pub v: &'a [f64],
+    /// Densities.
+    pub rho: &'a [f64],
+    /// Pressures.
+    pub p: &'a [f64],
+    /// Sound speeds.
+    pub c: &'a [f64],
+    /// Viscosity coefficients.
+    pub alpha: &'a [f64],
+    /// Balsara factors (ones when the limiter is off).
+    pub balsara: &'a [f64],
+}
+
+impl HydroFields<'_> {
+    #[inline]
+    fn side<const D: usize>(&self, i: usize, m: f64) -> Side<D> {
+        Side {
+            v: std::array::from_fn(|k| self.v[i * D + k]),
+            m,
+            rho: self.rho[i],
+            p: self.p[i],
+            c: self.c[i],
+            alpha: self.alpha[i],
+            balsara: self.balsara[i],
+        }
+    }
+}
+
+/// The width of a row of the forces' output: a_i (D entries), (du/dt)_i, max_j v_sig,ij.
+pub const fn row_width(d: usize) -> usize {
+    d + 2
+}
+
+/// grad_i W_ij, symmetrised over the two smoothing lengths.
+#[inline]
+fn pair_gradient<const D: usize>(kernel: &Kernel, dx: &[f64; D], hi: f64, hj: f64) -> [f64; D] {
+    if hi == hj {
+        kernel.gradient(dx, hi)
+    } else {
+        let (a, b) = (kernel.gradient(dx, hi), kernel.gradient(dx, hj));
+        std::array::from_fn(|k| 0.5 * (a[k] + b[k]))
+    }
+}
+
+/// Adds one pair's terms to a row (a_i, du_i, vsig_i).
+#[inline]
+fn accumulate<const D: usize>(row: &mut [f64], t: &PairTerms<D>) {
+    for k in 0..D {
+        row[k] += t.acc[k];
+    }
+    row[D] += t.dudt;
+    row[D + 1] = row[D + 1].max(t.vsig);
+}
+
+/// The hydrodynamic accelerations, energy rates and signal velocities of every particle
+/// over the configuration's neighbour lists: `out` is N rows of [`row_width`]`(D)` entries
+/// (overwritten). A particle without neighbours gets zeros and the signal velocity 2 c_i.
+pub fn hydro_forces<const D: usize>(
+    config: &Configuration<D>,
+    fields: &HydroFields<'_>,
+    beta: f64,
+    out: &mut [f64],
+) {
+    let pos = config.particles().positions();
+    let m = config.particles().masses();
+    let h = config.particles().h();
+    let kernel = config.kernel();
+    let domain = config.domain();
+    let list = config.neighbours();
+    for_each_row(config.par(), out, row_width(D), |i, row| {
+        row.fill(0.0);
+        row[D + 1] = 2.0 * fields.c[i];
+        let si = fields.side::<D>(i, m[i]);
+        for &j in list.row(i) {
+            let j = j as usize;
+            if j == i {
+                continue;
+            }
+            let dx = domain.min_image(&pos[i], &pos[j]);
+            let r = dx.iter().map(|a| a * a).sum::<f64>().sqrt();
+            let gw = pair_gradient(kernel, &dx, h[i], h[j]);
+            let t = momentum_energy(&si, &fields.side::<D>(j, m[j]), &dx, r, &gw, beta);
+            accumulate(row, &t);
+        }
+    });
+}
+
+/// [`hydro_forces`] by the plain loop: every pair tested by minimum image, one thread.
+#[allow(clippy::too_many_arguments)]
+pub fn hydro_forces_reference<const D: usize>(
+    positions: &[[f64; D]],
+    masses: &[f64],
+    h: &[f64],
+    domain: &Domain<D>,
+    kernel: &Kernel,
+    fields: &HydroFields<'_>,
+    beta: f64,
+    out: &mut [f64],
+) {
+    let w = row_width(D);
+    for i in 0..positions.len() {
+        let row = &mut out[i * w..(i + 1) * w];
+        row.fill(0.0);
+        row[D + 1] = 2.0 * fields.c[i];
+        let si = fields.side::<D>(i, masses[i]);
+        for j in 0..positions.len() {
+            let r2 = domain.distance_sq(&positions[i], &positions[j]);
+            if j == i || !interacts(r2, kernel.support_over_h(), h[i], h[j]) {
+                continue;
+            }
+            let dx = domain.min_image(&positions[i], &positions[j]);
+            let r = dx.iter().map(|a| a * a).sum::<f64>().sqrt();
+            let gw = pair_gradient(kernel, &dx, h[i], h[j]);
+            let t = momentum_energy(&si, &fields.side::<D>(j, masses[j]), &dx, r, &gw, beta);
+            accumulate(row, &t);
+        }
+    }
+}

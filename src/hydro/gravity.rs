@@ -1,0 +1,49 @@
+//! External gravity: a point mass with Plummer softening.
+
+use serde::Serialize;
+
+use crate::error::{check_positive_value, Error, Result};
+
+/// A point mass GM at `centre` (the first D coordinates are used), Plummer-softened:
+/// g(x) = -GM (x - x_0) / (|x - x_0|^2 + eps^2)^(3/2), potential -GM / sqrt(|x - x_0|^2 + eps^2).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PointMass {
+    /// G times the mass, > 0.
+    pub gm: f64,
+    /// The position of the mass.
+    pub centre: [f64; 3],
+    /// The Plummer softening length eps, > 0.
+    pub softening: f64,
+}
+
+impl PointMass {
+    /// Checks GM > 0, eps > 0 and a finite centre.
+    pub fn validate(&self) -> Result<()> {
+        check_positive_value("GM", self.gm)?;
+        check_positive_value("softening", self.softening)?;
+        if self.centre.iter().any(|c| !c.is_finite()) {
+            return Err(Error::invalid(
+                "gravity centre",
+                format!("{:?}", self.centre),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The acceleration at `x` (the minimum image is not taken: the mass is not periodic).
+    #[inline]
+    pub fn acceleration<const D: usize>(&self, x: &[f64; D]) -> [f64; D] {
+        let d: [f64; D] = std::array::from_fn(|k| x[k] - self.centre[k]);
+        let r2: f64 = d.iter().map(|a| a * a).sum::<f64>() + self.softening * self.softening;
+        let f = -self.gm / (r2 * r2.sqrt());
+        d.map(|a| a * f)
+    }
+
+    /// The potential per unit mass at `x`.
+    #[inline]
+    pub fn potential<const D: usize>(&self, x: &[f64; D]) -> f64 {
+        let r2: f64 = (0..D).map(|k| (x[k] - self.centre[k]).powi(2)).sum::<f64>()
+            + self.softening * self.softening;
+        -self.gm / r2.sqrt()
+    }
+}

@@ -1,0 +1,38 @@
+//! Hydrodynamics with pressure, in both schemes (`../shared/DESIGN.md` §3): equations of
+//! state, the SPH momentum and energy equations as pure pair functions, artificial viscosity
+//! and its switches, external gravity, the time step, conservation diagnostics, and the
+//! [`Hydro`] system the integrators step.
+//!
+//! | file | what |
+//! |---|---|
+//! | `eos.rs` | [`EquationOfState`]: pressureless, ideal gas, isothermal |
+//! | `viscosity.rs` | Monaghan's Pi_ij, Balsara, Morris & Monaghan, Cullen & Dehnen |
+//! | `gravity.rs` | [`PointMass`] with Plummer softening |
+//! | `pair.rs` | [`momentum_energy`]: what particle j does to i |
+//! | `forces.rs` | the neighbour-list loop and its O(N^2) reference |
+//! | `state.rs` | the [`Layout`] of (v, u, alpha) in the integrators' second block |
+//! | `timestep.rs` | [`hydro_dt`]: Courant and acceleration criteria |
+//! | `conservation.rs` | [`Totals`] and their [`Drifts`] |
+//! | `system.rs` | [`Hydro`]: the rates of both schemes |
+//! | `riemann.rs` | the exact Riemann solution (Toro) for the shock tube |
+
+pub mod conservation;
+pub mod eos;
+pub mod forces;
+pub mod gravity;
+pub mod pair;
+pub mod riemann;
+pub mod state;
+pub mod system;
+pub mod timestep;
+pub mod viscosity;
+
+pub use conservation::{Drifts, Totals};
+pub use eos::EquationOfState;
+pub use forces::{hydro_forces, hydro_forces_reference, HydroFields};
+pub use gravity::PointMass;
+pub use pair::{momentum_energy, PairTerms, Side};
+pub use state::Layout;
+pub use system::{Evaluated, Hydro, HydroOptions};
+pub use timestep::hydro_dt;
+pub use viscosity::{ViscosityOptions, ViscositySwitch};

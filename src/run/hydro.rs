@@ -1,0 +1,421 @@
+//! The time loop every hydrodynamic problem shares: both schemes from one initial state,
+//! steps of the hydrodynamic time step landing on the diagnostic times, the conserved totals
+//! and density errors at each of them, and snapshots (CSV + JSON, and VTK on request).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::diagnostics::{DensityError, SolveSummary};
+use crate::error::{check_len, check_positive_value, Error, Result};
+use crate::geometry::Domain;
+use crate::hydro::{Drifts, Hydro, HydroOptions, Totals};
+use crate::integrate::{Integrator, IntegratorKind};
+use crate::io::snapshot::{write_snapshot, BoxMeta, HydroColumns, KernelMeta, Snapshot, SnapshotMeta};
+use crate::io::{create_dir, write_json};
+use crate::kernel::{Kernel, KernelKind};
+use crate::par::Par;
+use crate::scheme::SchemeKind;
+use crate::velocity::{VelocitySolver, VelocitySolverOptions};
+
+/// The options every hydrodynamic run shares (the command line's common flags).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct HydroRunOptions {
+    /// The schemes to run, in order.
+    #[serde(serialize_with = "super::shear::ser_schemes")]
+    pub schemes: Vec<SchemeKind>,
+    /// Kernel.
+    #[serde(serialize_with = "crate::named::serialize_name")]
+    pub kernel: KernelKind,
+    /// h over the particle spacing.
+    pub h_factor: f64,
+    /// Integrator.
+    #[serde(serialize_with = "crate::named::serialize_name")]
+    pub integrator: IntegratorKind,
+    /// Eq. (1) solver of the mass-conserving scheme.
+    #[serde(serialize_with = "super::shear::ser_solver")]
+    pub solver: VelocitySolverOptions,
+    /// End time.
+    pub t_end: f64,
+    /// The largest time step (the hydrodynamic criteria choose smaller ones).
+    pub dt_max: f64,
+    /// The physics.
+    pub hydro: HydroOptions,
+    /// Interval of the diagnostics.
+    pub diag_every: f64,
+    /// Output directory (`None`: nothing written).
+    pub out: Option<PathBuf>,
+    /// Also write every snapshot as VTK (`.vtu`, with a `.pvd` series).
+    pub vtk: bool,
+}
+
+impl Default for HydroRunOptions {
+    /// Both schemes, the Gaussian at h = spacing, midpoint RK2, the default solver, an ideal
+    /// gas with constant alpha = 1 and C = 0.3, diagnostics every 0.05, nothing written.
+    fn default() -> Self {
+        HydroRunOptions {
+            schemes: SchemeKind::ALL.to_vec(),
+            kernel: KernelKind::Gaussian,
+            h_factor: 1.0,
+            integrator: IntegratorKind::Midpoint,
+            solver: VelocitySolverOptions::default(),
+            t_end: 1.0,
+            dt_max: 0.01,
+            hydro: HydroOptions::default(),
+            diag_every: 0.05,
+            out: None,
+            vtk: false,
+        }
+    }
+}
+
+impl HydroRunOptions {
+    /// Checks every option before any work is done (and that `out` is writable).
+    pub fn validate(&self) -> Result<()> {
+        if self.schemes.is_empty() {
+            return Err(Error::invalid("schemes", "at least one"));
+        }
+        check_positive_value("t-end", self.t_end)?;
+        check_positive_value("dt", self.dt_max)?;
+        check_positive_value("h-factor", self.h_factor)?;
+        check_positive_value("diagnostics interval", self.diag_every)?;
+        self.hydro.validate()?;
+        VelocitySolver::new(self.solver, Par::Seq)?;
+        if let Some(out) = &self.out {
+            create_dir(&out.join("snapshots"))?;
+            let probe = out.join(".write-test");
+            std::fs::write(&probe, b"").map_err(|e| Error::io(&probe, e))?;
+            let _ = std::fs::remove_file(&probe);
+        }
+        Ok(())
+    }
+}
+
+/// An initial state: the box, the particles and their fluid state.
+#[derive(Clone, Debug)]
+pub struct HydroProblem<const D: usize> {
+    /// The problem's name (file stems, titles).
+    pub name: &'static str,
+    /// The box.
+    pub domain: Domain<D>,
+    /// Positions, N x D.
+    pub positions: Vec<f64>,
+    /// Masses.
+    pub masses: Vec<f64>,
+    /// Smoothing lengths.
+    pub h: Vec<f64>,
+    /// Fluid velocities, N x D.
+    pub v: Vec<f64>,
+    /// Specific internal energies.
+    pub u: Vec<f64>,
+    /// The centre of the angular momentum.
+    pub centre: [f64; D],
+    /// The exact density, when uniform (the density error is then recorded against it).
+    pub density: Option<f64>,
+    /// Times of snapshots besides the end.
+    pub snapshot_times: Vec<f64>,
+}
+
+/// The state at the end of a run.
+#[derive(Clone, Debug)]
+pub struct FinalState {
+    /// Positions, N x D.
+    pub positions: Vec<f64>,
+    /// Fluid velocities, N x D.
+    pub v: Vec<f64>,
+    /// Particle velocities, N x D.
+    pub xdot: Vec<f64>,
+    /// Specific internal energies.
+    pub u: Vec<f64>,
+    /// Densities.
+    pub rho: Vec<f64>,
+    /// Pressures.
+    pub p: Vec<f64>,
+}
+
+/// One scheme's hydrodynamic run.
+#[derive(Clone, Debug, Serialize)]
+pub struct HydroRun {
+    /// The scheme.
+    #[serde(serialize_with = "crate::named::serialize_name")]
+    pub scheme: SchemeKind,
+    /// Density errors against the exact uniform density (empty if none).
+    pub times: Vec<DensityError>,
+    /// The conserved totals at each diagnostic time.
+    pub totals: Vec<Totals>,
+    /// Their largest drifts from the start.
+    pub drifts: Drifts,
+    /// Summary of the solves (zeros for the standard scheme).
+    pub solves: SolveSummary,
+    /// Largest ||v - A xdot||_inf / ||v||_inf at the diagnostic times, by a fresh
+    /// application of A (mass-conserving only).
+    pub output_residual_inf: f64,
+    /// Steps taken.
+    pub steps: usize,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+    /// The final state.
+    #[serde(skip)]
+    pub last: Option<FinalState>,
+}
+
+/// Progress of a hydrodynamic run, for progress bars.
+#[derive(Clone, Copy, Debug)]
+pub struct HydroProgress {
+    /// The scheme running.
+    pub scheme: SchemeKind,
+    /// Time reached.
+    pub t: f64,
+    /// End time.
+    pub t_end: f64,
+    /// Steps taken.
+    pub steps: usize,
+    /// Wall-clock seconds since the scheme's run began.
+    pub seconds: f64,
+    /// Mean Krylov iterations per solve so far (0 for the standard scheme).
+    pub mean_iterations: f64,
+}
+
+/// The snapshot file stem, e.g. `mass-conserving_t0.200`.
+pub fn hydro_snapshot_stem(scheme: SchemeKind, t: f64) -> String {
+    format!("{}_t{:.3}", scheme.name(), t)
+}
+
+/// Runs `problem` with every scheme of `opts`. Errors before any work for bad options or a
+/// bad initial state; a failure mid-run is [`Error::RunStopped`].
+pub fn run_hydro<const D: usize>(
+    problem: &HydroProblem<D>,
+    opts: &HydroRunOptions,
+    par: Par,
+    progress: &mut dyn FnMut(HydroProgress),
+) -> Result<Vec<HydroRun>> {
+    opts.validate()?;
+    let n = problem.masses.len();
+    if n == 0 {
+        return Err(Error::Empty);
+    }
+    check_len("positions", n * D, problem.positions.len())?;
+    check_len("fluid velocities", n * D, problem.v.len())?;
+    check_len("internal energies", n, problem.u.len())?;
+    let kernel = Kernel::new(opts.kernel, D)?;
+    let mut runs = Vec::new();
+    let mut pvd = Vec::new();
+    for &kind in &opts.schemes {
+        let mut solver = opts.solver;
+        solver.precond = Some(opts.solver.precond_for(D, n));
+        let mut hydro = Hydro::new(
+            kind,
+            solver,
+            opts.hydro,
+            problem.domain,
+            kernel,
+            problem.masses.clone(),
+            problem.h.clone(),
+            par,
+        )?;
+        let mut x = problem.positions.clone();
+        hydro.project(&mut x)?;
+        let mut block = hydro.initial_block(&problem.v, &problem.u)?;
+        hydro.scheme_mut().set_particle_velocity(&problem.v)?;
+        let run = time_loop(problem, opts, &mut hydro, kind, &mut x, &mut block, progress, &mut pvd)?;
+        runs.push(run);
+    }
+    if let (Some(out), true) = (&opts.out, opts.vtk) {
+        crate::io::write_pvd(&out.join(format!("{}.pvd", problem.name)), &pvd)?;
+    }
+    Ok(runs)
+}
+
+use crate::integrate::System;
+
+#[allow(clippy::too_many_arguments)]
+fn time_loop<const D: usize>(
+    problem: &HydroProblem<D>,
+    opts: &HydroRunOptions,
+    hydro: &mut Hydro<D>,
+    kind: SchemeKind,
+    x: &mut [f64],
+    block: &mut [f64],
+    progress: &mut dyn FnMut(HydroProgress),
+    pvd: &mut Vec<(f64, String)>,
+) -> Result<HydroRun> {
+    let start = Instant::now();
+    let mut integrator = Integrator::new(opts.integrator, x.len(), block.len());
+    let layout = hydro.layout();
+    let mut run = HydroRun {
+        scheme: kind,
+        times: Vec::new(),
+        totals: Vec::new(),
+        drifts: Drifts::default(),
+        solves: SolveSummary::default(),
+        output_residual_inf: 0.0,
+        steps: 0,
+        seconds: 0.0,
+        last: None,
+    };
+    let stopped = |t: f64, step: usize, e: Error| Error::RunStopped {
+        scheme: kind.name().into(),
+        t,
+        step,
+        source: Box::new(e),
+    };
+    let eps = 1e-9 * opts.dt_max;
+    let momentum_scale: f64 = (0..layout.n)
+        .map(|i| {
+            let v = &problem.v[i * D..(i + 1) * D];
+            problem.masses[i] * v.iter().map(|a| a * a).sum::<f64>().sqrt()
+        })
+        .sum();
+    let mut t = 0.0;
+    let mut next_diag = 0.0;
+    let mut snapshots: Vec<f64> = problem.snapshot_times.clone();
+    snapshots.push(opts.t_end);
+    loop {
+        let is_diag = t >= next_diag - eps;
+        let is_snap = snapshots.iter().any(|&s| (s - t).abs() <= eps);
+        hydro
+            .prepare(t, x, block, is_diag)
+            .map_err(|e| stopped(t, run.steps, e))?;
+        if is_diag {
+            let ev = hydro.evaluated();
+            run.output_residual_inf = run.output_residual_inf.max(ev.true_residual_inf);
+            if let Some(rho0) = problem.density {
+                run.times.push(DensityError::of(t, &ev.rho, rho0));
+            }
+            run.totals.push(hydro.totals(t, x, block, &problem.centre));
+            next_diag += opts.diag_every;
+        }
+        if is_snap {
+            if let Some(out) = &opts.out {
+                let stem = hydro_snapshot_stem(kind, t);
+                let snap = snapshot(opts, hydro, kind, x, block, t, run.steps);
+                write_snapshot(&out.join("snapshots").join(format!("{stem}.csv")), &snap)?;
+                if opts.vtk {
+                    write_vtk(&out.join("snapshots").join(format!("{stem}.vtu")), &snap)?;
+                    pvd.push((t, format!("snapshots/{stem}.vtu")));
+                }
+            }
+        }
+        let records = hydro.records();
+        progress(HydroProgress {
+            scheme: kind,
+            t,
+            t_end: opts.t_end,
+            steps: run.steps,
+            seconds: start.elapsed().as_secs_f64(),
+            mean_iterations: SolveSummary::of(records).iterations_mean,
+        });
+        if t >= opts.t_end - eps {
+            let ev = hydro.evaluated();
+            run.last = Some(FinalState {
+                positions: x.to_vec(),
+                v: layout.velocities(block).to_vec(),
+                xdot: ev.xdot.clone(),
+                u: layout.energies(block).to_vec(),
+                rho: ev.rho.clone(),
+                p: ev.p.clone(),
+            });
+            break;
+        }
+        // The next landing time: a diagnostic, a snapshot or the end.
+        let mut target = next_diag.min(opts.t_end);
+        for &s in &snapshots {
+            if s > t + eps && s < target {
+                target = s;
+            }
+        }
+        let mut dt = hydro.timestep(opts.dt_max);
+        let land = t + dt >= target - eps;
+        if land {
+            dt = target - t;
+        }
+        integrator
+            .step(hydro, t, dt, x, block)
+            .map_err(|e| stopped(t, run.steps, e))?;
+        run.steps += 1;
+        t = if land { target } else { t + dt };
+    }
+    run.solves = SolveSummary::of(hydro.records());
+    run.drifts = Drifts::of(&run.totals, momentum_scale);
+    run.seconds = start.elapsed().as_secs_f64();
+    Ok(run)
+}
+
+/// The prepared state as a snapshot.
+fn snapshot<const D: usize>(
+    opts: &HydroRunOptions,
+    hydro: &Hydro<D>,
+    kind: SchemeKind,
+    x: &[f64],
+    block: &[f64],
+    t: f64,
+    step: usize,
+) -> Snapshot {
+    let layout = hydro.layout();
+    let ev = hydro.evaluated();
+    let domain = hydro.scheme().domain();
+    let kernel = Kernel::new(opts.kernel, D).expect("checked at the start of the run");
+    let n = layout.n;
+    Snapshot {
+        meta: SnapshotMeta {
+            dimension: D,
+            domain: BoxMeta {
+                lengths: domain.lengths().to_vec(),
+                periodic: domain.periodic().to_vec(),
+            },
+            kernel: KernelMeta {
+                name: kernel.name().into(),
+                support_over_h: kernel.support_over_h(),
+            },
+            h: hydro.scheme().smoothing_lengths().iter().copied().fold(0.0, f64::max),
+            n,
+            time: t,
+            step,
+            scheme: kind.name().into(),
+            integrator: opts.integrator.name().into(),
+            dt: opts.dt_max,
+            solver: opts.solver.solver.name().into(),
+            precond: opts.solver.precond_for(D, n).name().into(),
+            tol: opts.solver.krylov.rtol,
+            true_residual_inf: ev.true_residual_inf,
+        },
+        positions: x.to_vec(),
+        masses: hydro.masses().to_vec(),
+        h: hydro.scheme().smoothing_lengths().to_vec(),
+        rho: ev.rho.clone(),
+        v: layout.velocities(block).to_vec(),
+        xdot: ev.xdot.clone(),
+        hydro: Some(HydroColumns {
+            u: layout.energies(block).to_vec(),
+            p: ev.p.clone(),
+        }),
+    }
+}
+
+/// A snapshot as VTK point data: rho, P, u, v, xdot.
+fn write_vtk(path: &std::path::Path, snap: &Snapshot) -> Result<()> {
+    use crate::io::VtkField;
+    let d = snap.meta.dimension;
+    let hc = snap.hydro.as_ref().expect("hydrodynamic snapshot");
+    crate::io::write_vtu(
+        path,
+        d,
+        &snap.positions,
+        &[
+            VtkField { name: "rho", components: 1, values: &snap.rho },
+            VtkField { name: "P", components: 1, values: &hc.p },
+            VtkField { name: "u", components: 1, values: &hc.u },
+            VtkField { name: "v", components: d, values: &snap.v },
+            VtkField { name: "xdot", components: d, values: &snap.xdot },
+        ],
+    )
+}
+
+/// Writes `value` as `OUT/summary.json` when `opts.out` is set.
+pub fn write_summary<T: Serialize>(opts: &HydroRunOptions, value: &T) -> Result<()> {
+    if let Some(out) = &opts.out {
+        write_json(&out.join("summary.json"), value)?;
+    }
+    Ok(())
+}
