@@ -119,7 +119,10 @@ pub fn write_vtu(
         if !(1..=3).contains(&f.components) {
             return Err(Error::invalid(
                 "VTK field components",
-                format!("field '{}' has {} (expected 1, 2 or 3)", f.name, f.components),
+                format!(
+                    "field '{}' has {} (expected 1, 2 or 3)",
+                    f.name, f.components
+                ),
             ));
         }
         check_len("VTK field values", n * f.components, f.values.len())?;
@@ -324,10 +327,8 @@ mod tests {
             use std::sync::atomic::{AtomicUsize, Ordering};
             static COUNTER: AtomicUsize = AtomicUsize::new(0);
             let k = COUNTER.fetch_add(1, Ordering::Relaxed);
-            let dir = std::env::temp_dir().join(format!(
-                "lmc-sph-vtk-{}-{k}-{name}",
-                std::process::id()
-            ));
+            let dir =
+                std::env::temp_dir().join(format!("lmc-sph-vtk-{}-{k}-{name}", std::process::id()));
             let _ = std::fs::remove_dir_all(&dir);
             std::fs::create_dir_all(&dir).unwrap();
             TempDir(dir)
@@ -396,10 +397,7 @@ mod tests {
         assert_eq!(bits(&data.fields[0].2), bits(&density));
         let (components, v) = data.field("velocity").unwrap();
         assert_eq!(components, 3);
-        let padded_v: Vec<f64> = velocity
-            .chunks(2)
-            .flat_map(|p| [p[0], p[1], 0.0])
-            .collect();
+        let padded_v: Vec<f64> = velocity.chunks(2).flat_map(|p| [p[0], p[1], 0.0]).collect();
         assert_eq!(bits(v), bits(&padded_v));
 
         // What ParaView needs: vertex cells (type 1) and Float64 arrays, marked active.
@@ -571,7 +569,11 @@ mod tests {
         };
         let rho_range = payload("<PointData");
         let with_rho = |data: &str| {
-            format!("{}{data}{}", &text[..rho_range.start], &text[rho_range.end..])
+            format!(
+                "{}{data}{}",
+                &text[..rho_range.start],
+                &text[rho_range.end..]
+            )
         };
         // A payload shorter than its size header (vtkio would panic).
         std::fs::write(&path, with_rho("AAAA")).unwrap();
@@ -644,7 +646,10 @@ mod tests {
             let keys: Vec<&str> = attributes.iter().map(|a| a.0.as_str()).collect();
             assert_eq!(keys, ["timestep", "part", "file"]);
             assert_eq!(attributes[0].1, format!("{t:?}"));
-            assert_eq!(attributes[0].1.parse::<f64>().unwrap().to_bits(), t.to_bits());
+            assert_eq!(
+                attributes[0].1.parse::<f64>().unwrap().to_bits(),
+                t.to_bits()
+            );
             assert_eq!(attributes[1].1, "0");
             assert_eq!(&attributes[2].1, file);
         }

@@ -30,7 +30,11 @@ pub fn gresho_pressure(r: f64) -> f64 {
 pub fn gresho_polar(x: &[f64; 2]) -> (f64, [f64; 2]) {
     let d = [x[0] - GRESHO_CENTRE[0], x[1] - GRESHO_CENTRE[1]];
     let r = (d[0] * d[0] + d[1] * d[1]).sqrt();
-    let e = if r > 0.0 { [-d[1] / r, d[0] / r] } else { [0.0, 0.0] };
+    let e = if r > 0.0 {
+        [-d[1] / r, d[0] / r]
+    } else {
+        [0.0, 0.0]
+    };
     (r, e)
 }
 

@@ -42,20 +42,31 @@ pub struct InitialState<const D: usize> {
 /// The shock tube's initial state.
 pub fn sod<const D: usize>(setup: &SodSetup) -> Result<InitialState<D>> {
     if setup.nx < 4 || setup.nx % 2 != 0 {
-        return Err(Error::invalid("nx", format!("{} (an even count >= 4)", setup.nx)));
+        return Err(Error::invalid(
+            "nx",
+            format!("{} (an even count >= 4)", setup.nx),
+        ));
     }
     if setup.ny == 0 {
         return Err(Error::invalid("ny", "at least 1"));
     }
     if !(setup.gamma.is_finite() && setup.gamma > 1.0) {
-        return Err(Error::invalid("gamma", format!("{} must be finite and > 1", setup.gamma)));
+        return Err(Error::invalid(
+            "gamma",
+            format!("{} must be finite and > 1", setup.gamma),
+        ));
     }
     let dx = 2.0 / setup.nx as f64;
-    let lengths: [f64; D] = std::array::from_fn(|k| if k == 0 { 2.0 } else { setup.ny as f64 * dx });
+    let lengths: [f64; D] =
+        std::array::from_fn(|k| if k == 0 { 2.0 } else { setup.ny as f64 * dx });
     let domain = Domain::new(lengths, [true; D])?;
     let cross = setup.ny.pow(D as u32 - 1);
     let n = setup.nx * cross;
-    let (mut positions, mut masses, mut u) = (Vec::with_capacity(n * D), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut positions, mut masses, mut u) = (
+        Vec::with_capacity(n * D),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
     for c in 0..cross {
         for i in 0..setup.nx {
             let x = (i as f64 + 0.5) * dx;

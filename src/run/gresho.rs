@@ -4,7 +4,9 @@
 
 use serde::Serialize;
 
-use super::hydro::{run_hydro, write_summary, HydroProblem, HydroProgress, HydroRun, HydroRunOptions};
+use super::hydro::{
+    run_hydro, write_summary, HydroProblem, HydroProgress, HydroRun, HydroRunOptions,
+};
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
 use crate::hydro::EquationOfState;
@@ -103,7 +105,13 @@ pub fn gresho_l1(positions: &[f64], v: &[f64]) -> f64 {
 
 /// The vortex's initial state on a glass of `n` particles.
 fn problem(n: usize, opts: &GreshoOptions, gamma: f64) -> Result<HydroProblem<2>> {
-    let (pos, _) = glass::<2>(n, opts.seed, opts.run.kernel, opts.run.h_factor, &GlassOptions::default())?;
+    let (pos, _) = glass::<2>(
+        n,
+        opts.seed,
+        opts.run.kernel,
+        opts.run.h_factor,
+        &GlassOptions::default(),
+    )?;
     let h = opts.run.h_factor / (n as f64).sqrt();
     let positions: Vec<f64> = pos.iter().flatten().copied().collect();
     let v = pos.iter().flat_map(gresho_velocity).collect();
@@ -134,7 +142,10 @@ pub fn run_gresho(
     progress: &mut dyn FnMut(HydroProgress),
 ) -> Result<GreshoResult> {
     let EquationOfState::IdealGas { gamma } = opts.run.hydro.eos else {
-        return Err(Error::invalid("equation of state", "the vortex needs an ideal gas"));
+        return Err(Error::invalid(
+            "equation of state",
+            "the vortex needs an ideal gas",
+        ));
     };
     if opts.n < 16 {
         return Err(Error::invalid("n", format!("{} (at least 16)", opts.n)));
@@ -194,7 +205,10 @@ pub fn run_gresho(
 }
 
 fn finish(run: HydroRun, n: usize) -> GreshoRun {
-    let last = run.last.as_ref().expect("a finished run has its final state");
+    let last = run
+        .last
+        .as_ref()
+        .expect("a finished run has its final state");
     let l1_vphi = gresho_l1(&last.positions, &last.v);
     GreshoRun { run, n, l1_vphi }
 }
@@ -239,14 +253,20 @@ fn plot_gresho(path: &std::path::Path, r: &GreshoResult) -> Result<()> {
         .collect();
     series.push(XySeries {
         label: "exact".into(),
-        points: (0..=700).map(|k| k as f64 / 1000.0).map(|x| (x, gresho_vphi(x))).collect(),
+        points: (0..=700)
+            .map(|k| k as f64 / 1000.0)
+            .map(|x| (x, gresho_vphi(x)))
+            .collect(),
         style: XyStyle::Line(2),
         colour: 2,
     });
     plot_panels(
         path,
         &[XyPanel {
-            title: format!("Gresho–Chan vortex, N = {}, t = {}", r.options.n, r.options.run.t_end),
+            title: format!(
+                "Gresho–Chan vortex, N = {}, t = {}",
+                r.options.n, r.options.run.t_end
+            ),
             x_label: "r".into(),
             y_label: "v_φ".into(),
             log_x: false,

@@ -12,7 +12,9 @@ use crate::error::{check_len, check_positive_value, Error, Result};
 use crate::geometry::Domain;
 use crate::hydro::{Drifts, Hydro, HydroOptions, Totals};
 use crate::integrate::{Integrator, IntegratorKind};
-use crate::io::snapshot::{write_snapshot, BoxMeta, HydroColumns, KernelMeta, Snapshot, SnapshotMeta};
+use crate::io::snapshot::{
+    write_snapshot, BoxMeta, HydroColumns, KernelMeta, Snapshot, SnapshotMeta,
+};
 use crate::io::{create_dir, write_json};
 use crate::kernel::{Kernel, KernelKind};
 use crate::par::Par;
@@ -218,7 +220,9 @@ pub fn run_hydro<const D: usize>(
         hydro.project(&mut x)?;
         let mut block = hydro.initial_block(&problem.v, &problem.u)?;
         hydro.scheme_mut().set_particle_velocity(&problem.v)?;
-        let run = time_loop(problem, opts, &mut hydro, kind, &mut x, &mut block, progress, &mut pvd)?;
+        let run = time_loop(
+            problem, opts, &mut hydro, kind, &mut x, &mut block, progress, &mut pvd,
+        )?;
         runs.push(run);
     }
     if let (Some(out), true) = (&opts.out, opts.vtk) {
@@ -368,7 +372,12 @@ fn snapshot<const D: usize>(
                 name: kernel.name().into(),
                 support_over_h: kernel.support_over_h(),
             },
-            h: hydro.scheme().smoothing_lengths().iter().copied().fold(0.0, f64::max),
+            h: hydro
+                .scheme()
+                .smoothing_lengths()
+                .iter()
+                .copied()
+                .fold(0.0, f64::max),
             n,
             time: t,
             step,
@@ -403,11 +412,31 @@ fn write_vtk(path: &std::path::Path, snap: &Snapshot) -> Result<()> {
         d,
         &snap.positions,
         &[
-            VtkField { name: "rho", components: 1, values: &snap.rho },
-            VtkField { name: "P", components: 1, values: &hc.p },
-            VtkField { name: "u", components: 1, values: &hc.u },
-            VtkField { name: "v", components: d, values: &snap.v },
-            VtkField { name: "xdot", components: d, values: &snap.xdot },
+            VtkField {
+                name: "rho",
+                components: 1,
+                values: &snap.rho,
+            },
+            VtkField {
+                name: "P",
+                components: 1,
+                values: &hc.p,
+            },
+            VtkField {
+                name: "u",
+                components: 1,
+                values: &hc.u,
+            },
+            VtkField {
+                name: "v",
+                components: d,
+                values: &snap.v,
+            },
+            VtkField {
+                name: "xdot",
+                components: d,
+                values: &snap.xdot,
+            },
         ],
     )
 }

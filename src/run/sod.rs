@@ -3,7 +3,9 @@
 
 use serde::Serialize;
 
-use super::hydro::{run_hydro, write_summary, HydroProblem, HydroProgress, HydroRun, HydroRunOptions};
+use super::hydro::{
+    run_hydro, write_summary, HydroProblem, HydroProgress, HydroRun, HydroRunOptions,
+};
 use crate::error::{Error, Result};
 use crate::hydro::riemann::{RiemannSolution, State1d};
 use crate::hydro::EquationOfState;
@@ -91,12 +93,21 @@ pub fn sod_l1<const D: usize>(
             continue;
         }
         let e = exact.sample(x, t);
-        for (k, (q, qe)) in [(rho[i], e.rho), (v[i * D], e.v), (p[i], e.p)].into_iter().enumerate() {
+        for (k, (q, qe)) in [(rho[i], e.rho), (v[i * D], e.v), (p[i], e.p)]
+            .into_iter()
+            .enumerate()
+        {
             num[k] += (q - qe).abs();
             den[k] += qe.abs();
         }
     }
-    let rel = |k: usize| if den[k] > 0.0 { num[k] / den[k] } else { num[k] };
+    let rel = |k: usize| {
+        if den[k] > 0.0 {
+            num[k] / den[k]
+        } else {
+            num[k]
+        }
+    };
     SodL1 {
         density: rel(0),
         velocity_x: rel(1),
@@ -112,7 +123,10 @@ pub fn run_sod<const D: usize>(
     progress: &mut dyn FnMut(HydroProgress),
 ) -> Result<SodResult> {
     let EquationOfState::IdealGas { gamma } = opts.run.hydro.eos else {
-        return Err(Error::invalid("equation of state", "the shock tube needs an ideal gas"));
+        return Err(Error::invalid(
+            "equation of state",
+            "the shock tube needs an ideal gas",
+        ));
     };
     opts.run.validate()?;
     let init = sod::<D>(&SodSetup {
@@ -139,13 +153,18 @@ pub fn run_sod<const D: usize>(
         density: None,
         snapshot_times: Vec::new(),
     };
-    init.domain.check_support(crate::kernel::Kernel::new(opts.run.kernel, D)?.support_over_h() * problem.h[0])?;
+    init.domain.check_support(
+        crate::kernel::Kernel::new(opts.run.kernel, D)?.support_over_h() * problem.h[0],
+    )?;
     let runs = run_hydro(&problem, &opts.run, par, progress)?;
     let t = opts.run.t_end;
     let runs: Vec<SodRun> = runs
         .into_iter()
         .map(|run| {
-            let last = run.last.as_ref().expect("a finished run has its final state");
+            let last = run
+                .last
+                .as_ref()
+                .expect("a finished run has its final state");
             let l1 = sod_l1::<D>(&exact, t, &last.positions, &last.rho, &last.v, &last.p);
             SodRun { run, l1 }
         })
@@ -163,7 +182,11 @@ pub fn run_sod<const D: usize>(
 }
 
 /// rho, v_x, P and u against x for each scheme, with the exact solution.
-fn plot_sod<const D: usize>(path: &std::path::Path, r: &SodResult, exact: &RiemannSolution) -> Result<()> {
+fn plot_sod<const D: usize>(
+    path: &std::path::Path,
+    r: &SodResult,
+    exact: &RiemannSolution,
+) -> Result<()> {
     let t = r.options.run.t_end;
     let len = 2.0;
     let xs: Vec<f64> = (0..=2000).map(|k| k as f64 * len / 2000.0).collect();
@@ -184,7 +207,12 @@ fn plot_sod<const D: usize>(path: &std::path::Path, r: &SodResult, exact: &Riema
             })
             .collect()
     };
-    let names = ["density ρ", "velocity v_x", "pressure P", "internal energy u"];
+    let names = [
+        "density ρ",
+        "velocity v_x",
+        "pressure P",
+        "internal energy u",
+    ];
     let panels = (0..4)
         .map(|q| {
             let mut series: Vec<XySeries> = r

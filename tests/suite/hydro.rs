@@ -21,8 +21,12 @@ fn disordered(n: usize, par: Par) -> Configuration<2> {
     let pos = arrange::<2>(Arrangement::Perturbed, n, 3).unwrap();
     let base = unit_box_particles(pos.clone(), 1.0).unwrap();
     let r = random_field(n, 2, 5);
-    let m: Vec<f64> = (0..n).map(|i| base.masses()[i] * (1.0 + 0.5 * r[2 * i])).collect();
-    let h: Vec<f64> = (0..n).map(|i| base.h()[i] * (1.0 + 0.1 * r[2 * i + 1])).collect();
+    let m: Vec<f64> = (0..n)
+        .map(|i| base.masses()[i] * (1.0 + 0.5 * r[2 * i]))
+        .collect();
+    let h: Vec<f64> = (0..n)
+        .map(|i| base.h()[i] * (1.0 + 0.1 * r[2 * i + 1]))
+        .collect();
     let p = Particles::new(pos, m, h).unwrap();
     let kernel = Kernel::new(KernelKind::WendlandC4, 2).unwrap();
     Configuration::new(p, Domain::periodic_unit(), kernel, par).unwrap()
@@ -110,7 +114,9 @@ fn viscosity_vanishes_for_receding_pairs_and_uniform_flow() {
     let j = side(v, 1.0, 1.0, 0.0, 1.0, 1.0);
     let dx = [0.01, 0.004];
     let r = (dx[0] * dx[0] + dx[1] * dx[1] as f64).sqrt();
-    let gw = Kernel::new(KernelKind::CubicSpline, 2).unwrap().gradient(&dx, 0.02);
+    let gw = Kernel::new(KernelKind::CubicSpline, 2)
+        .unwrap()
+        .gradient(&dx, 0.02);
     let t = momentum_energy(&i, &j, &dx, r, &gw, 3.0);
     assert_eq!(t.acc.map(f64::abs), [0.0, 0.0]);
     assert_eq!(t.dudt, 0.0);
@@ -181,8 +187,14 @@ fn balsara_is_small_in_shear_and_near_one_in_compression() {
     let h = c.particles().h()[0];
     let inside = |p: &[f64; 2]| p.iter().all(|&a| (0.2..0.8).contains(&a));
     for (field, want_small) in [
-        (x.iter().flat_map(|p| [p[1], 0.0]).collect::<Vec<f64>>(), true),
-        (x.iter().flat_map(|p| [-p[0], -p[1]]).collect::<Vec<f64>>(), false),
+        (
+            x.iter().flat_map(|p| [p[1], 0.0]).collect::<Vec<f64>>(),
+            true,
+        ),
+        (
+            x.iter().flat_map(|p| [-p[0], -p[1]]).collect::<Vec<f64>>(),
+            false,
+        ),
     ] {
         let mut g = vec![0.0; x.len() * 4];
         field_gradient::<2, 2>(&c, &field, GradientKind::Corrected, &mut g);
@@ -206,12 +218,18 @@ fn balsara_is_small_in_shear_and_near_one_in_compression() {
 /// A hydro system on the periodic unit box, lattice of `n`, uniform rho = 1, P = 1.
 fn uniform_system(kind: SchemeKind, hydro: HydroOptions, n: usize) -> (Hydro<2>, Vec<f64>) {
     let pos = arrange::<2>(Arrangement::Lattice, n, 1).unwrap();
-    let p = unit_box_particles(pos, 1.0).unwrap();
+    // h = 1.2 spacings: the Gaussian's cut-off 3h = 3.6 spacings is no lattice distance, so
+    // no neighbour sits at the cut where rounding could keep it on one side and drop its mirror.
+    let p = unit_box_particles(pos, 1.2).unwrap();
     let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
     let x: Vec<f64> = p.positions().iter().flatten().copied().collect();
+    // An absolute floor at round-off: at rest the right-hand side v is itself round-off, which
+    // a relative tolerance alone would chase.
+    let mut solver = VelocitySolverOptions::default();
+    solver.krylov.atol = 1e-13;
     let sys = Hydro::new(
         kind,
-        VelocitySolverOptions::default(),
+        solver,
         hydro,
         Domain::periodic_unit(),
         kernel,
@@ -238,14 +256,20 @@ fn a_uniform_state_stays_uniform_in_both_schemes() {
             let mut integ = Integrator::new(IntegratorKind::Midpoint, x.len(), block.len());
             let (dt, steps) = (0.002, 10);
             for s in 0..steps {
-                integ.step(&mut sys, s as f64 * dt, dt, &mut x, &mut block).unwrap();
+                integ
+                    .step(&mut sys, s as f64 * dt, dt, &mut x, &mut block)
+                    .unwrap();
             }
             let t = dt * steps as f64;
             // Forces cancel by the lattice's symmetry to round-off: v and u stay, x moves
             // rigidly with v (positions of order 1, so 1e-12 is round-off over 10 steps).
             for i in 0..n {
                 for k in 0..2 {
-                    assert!((block[2 * i + k] - v0[k]).abs() < 1e-12, "{kind} v {}", block[2 * i + k]);
+                    assert!(
+                        (block[2 * i + k] - v0[k]).abs() < 1e-12,
+                        "{kind} v {}",
+                        block[2 * i + k]
+                    );
                     let want = (x0[2 * i + k] + v0[k] * t).rem_euclid(1.0);
                     let d = (x[2 * i + k] - want).abs();
                     assert!(d.min(1.0 - d) < 1e-12, "{kind} x {} {want}", x[2 * i + k]);
@@ -254,8 +278,18 @@ fn a_uniform_state_stays_uniform_in_both_schemes() {
             }
             // The mass-conserving solve starts at its answer (xdot = v) and stops at once.
             for r in sys.records() {
-                assert!(r.iterations <= 1, "{kind}: {} iterations", r.iterations);
-                assert!(r.true_residual_inf <= 1e-12);
+                assert!(
+                    r.iterations <= 1,
+                    "{kind} {v0:?}: {} iterations",
+                    r.iterations
+                );
+                // Relative to ||v||: meaningful in motion; at rest v is round-off and the
+                // rigid positions above check xdot instead.
+                assert!(
+                    v0 == [0.0; 2] || r.true_residual_inf <= 1e-12,
+                    "{kind}: {}",
+                    r.true_residual_inf
+                );
             }
         }
     }
@@ -277,7 +311,7 @@ fn the_pressureless_case_is_the_evolved_velocity_scheme() {
         viscosity: ViscosityOptions::off(),
         ..Default::default()
     };
-    let mut hydro = Hydro::new(
+    let mut hydro = Hydro::<2>::new(
         SchemeKind::MassConserving,
         VelocitySolverOptions::default(),
         hydro_opts,
@@ -293,7 +327,7 @@ fn the_pressureless_case_is_the_evolved_velocity_scheme() {
         velocity: VelocityMode::Evolved,
         ..Default::default()
     };
-    let mut scheme = Scheme::new(
+    let mut scheme = Scheme::<2>::new(
         sopts,
         Domain::periodic_unit(),
         kernel,
@@ -410,7 +444,11 @@ fn the_point_mass_pulls_inwards_with_its_potential_gradient() {
         xp[k] += e;
         xm[k] -= e;
         let fd = -(g.potential(&xp) - g.potential(&xm)) / (2.0 * e);
-        assert!((a[k] - fd).abs() < 1e-8 * a[k].abs().max(1.0), "{} {fd}", a[k]);
+        assert!(
+            (a[k] - fd).abs() < 1e-8 * a[k].abs().max(1.0),
+            "{} {fd}",
+            a[k]
+        );
     }
     assert!(a[0] < 0.0 && a[1] < 0.0);
 }
@@ -424,5 +462,5 @@ fn the_uniform_system_rates_vanish_with_system_trait() {
     let (mut dx, mut dv) = (vec![1.0; 2 * n], vec![1.0; block.len()]);
     sys.rates(0.0, &x, &block, &mut dx, &mut dv).unwrap();
     assert!(dx.iter().all(|&a| a == 0.0));
-    assert!(dv.iter().all(|a| a.abs() < 1e-10), "{:?}", dv.iter().fold(0.0f64, |m, a| m.max(a.abs())));
+    assert!(dv.iter().all(|a| a.abs() < 1e-10), "{:?}", &dv[..12]);
 }

@@ -46,7 +46,9 @@ pub fn run(args: &GreshoArgs) -> std::result::Result<(), Failure> {
     let r = result??;
     println!("Gresho–Chan vortex: N = {}, t = {}", opts.n, opts.run.t_end);
     println!();
-    println!("| scheme | L1(v_phi) | max abs rho - 1 at t = 0 | at the end | mean abs at the end |");
+    println!(
+        "| scheme | L1(v_phi) | max abs rho - 1 at t = 0 | at the end | mean abs at the end |"
+    );
     println!("|---|---:|---:|---:|---:|");
     for run in &r.runs {
         let (first, last) = (run.run.times.first(), run.run.times.last());
@@ -66,14 +68,20 @@ pub fn run(args: &GreshoArgs) -> std::result::Result<(), Failure> {
         println!("| scheme | N | L1(v_phi) | seconds |");
         println!("|---|---:|---:|---:|");
         for c in &r.convergence {
-            println!("| {} | {} | {:.4e} | {:.1} |", c.scheme, c.n, c.l1_vphi, c.seconds);
+            println!(
+                "| {} | {} | {:.4e} | {:.1} |",
+                c.scheme, c.n, c.l1_vphi, c.seconds
+            );
         }
         for (scheme, slope) in &r.slopes {
             println!("slope of L1 against N^(1/2), {scheme}: {slope:.2}");
         }
     }
     if let Some(out) = &opts.run.out {
-        println!("wrote {}/summary.json, gresho.png, snapshots/", out.display());
+        println!(
+            "wrote {}/summary.json, gresho.png, snapshots/",
+            out.display()
+        );
     }
     Ok(())
 }
