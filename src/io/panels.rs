@@ -1,10 +1,6 @@
-//! A generic PNG figure of x–y panels for the hydrodynamics tests: shock-tube profiles (ρ, v_x,
-//! P, u against x), the vortex's v_φ against r, L1 errors against N on log–log axes, conserved
-//! quantities against time.
-//!
-//! [`plot_panels`] draws a grid of [`XyPanel`]s, each holding [`XySeries`] drawn as points, solid
-//! or dashed lines, with the colour list, embedded font and error conventions of the other
-//! figures.
+//! A generic PNG figure of x–y panels (shock-tube profiles, v_φ against r, L1 errors against N
+//! on log–log axes): [`plot_panels`] draws a grid of [`XyPanel`]s of [`XySeries`] as points,
+//! solid or dashed lines, with the colours, font and error conventions of the other figures.
 
 use std::ops::Range;
 use std::path::Path;
@@ -446,14 +442,9 @@ mod tests {
 
     impl TempDir {
         fn new(name: &str) -> Self {
-            let dir = std::env::temp_dir().join(format!(
-                "lmc-sph-panels-{}-{name}-{:?}",
-                std::process::id(),
-                std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .unwrap_or_default()
-                    .as_nanos()
-            ));
+            let dir = std::env::temp_dir()
+                .join(format!("lmc-sph-test-{}-panels-{name}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
             std::fs::create_dir_all(&dir).unwrap();
             TempDir(dir)
         }
@@ -596,10 +587,8 @@ mod tests {
         let path = dir.file("many.png");
         let n = 100_000;
         let pts: Vec<_> = (0..n)
-            .map(|i| {
-                let x = i as f64 / n as f64;
-                (x, (20.0 * x).sin())
-            })
+            .map(|i| i as f64 / n as f64)
+            .map(|x| (x, (20.0 * x).sin()))
             .collect();
         let p = panel(
             "many",

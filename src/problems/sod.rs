@@ -14,6 +14,9 @@ pub struct SodSetup {
     pub ny: usize,
     /// The adiabatic index.
     pub gamma: f64,
+    /// Width of a logistic ramp joining the states at both interfaces, in units of the spacing
+    /// (0: the sharp discontinuity of DESIGN §3).
+    pub smooth: f64,
 }
 
 /// The left and right states (rho, v_x, P).
@@ -39,6 +42,19 @@ pub struct InitialState<const D: usize> {
     pub u: Vec<f64>,
 }
 
+/// (rho, P) at x: the left state on (0, 1), the right one on (1, 2), joined at x = 1 and at the
+/// periodic interface x = 0 = 2 by logistic ramps of width `width` (sharp when 0).
+fn state_at(x: f64, width: f64) -> (f64, f64) {
+    let (l, r) = (SOD_LEFT, SOD_RIGHT);
+    if width == 0.0 {
+        return if x < 1.0 { (l.0, l.2) } else { (r.0, r.2) };
+    }
+    // Weight of the left state: near 1 inside (0, 1), falling across x = 1 and x = 0 (= 2).
+    let f = |d: f64| 1.0 / (1.0 + (d / width).exp());
+    let wl = f(x - 1.0) - f(x) + 1.0 - f(x - 2.0);
+    (r.0 + (l.0 - r.0) * wl, r.2 + (l.2 - r.2) * wl)
+}
+
 /// The shock tube's initial state.
 pub fn sod<const D: usize>(setup: &SodSetup) -> Result<InitialState<D>> {
     if setup.nx < 4 || setup.nx % 2 != 0 {
@@ -56,7 +72,14 @@ pub fn sod<const D: usize>(setup: &SodSetup) -> Result<InitialState<D>> {
             format!("{} must be finite and > 1", setup.gamma),
         ));
     }
+    if !(setup.smooth.is_finite() && setup.smooth >= 0.0) {
+        return Err(Error::invalid(
+            "smooth",
+            format!("{} must be finite and >= 0", setup.smooth),
+        ));
+    }
     let dx = 2.0 / setup.nx as f64;
+    let width = setup.smooth * dx;
     let lengths: [f64; D] =
         std::array::from_fn(|k| if k == 0 { 2.0 } else { setup.ny as f64 * dx });
     let domain = Domain::new(lengths, [true; D])?;
@@ -76,7 +99,7 @@ pub fn sod<const D: usize>(setup: &SodSetup) -> Result<InitialState<D>> {
                 positions.push(((rest % setup.ny) as f64 + 0.5) * dx);
                 rest /= setup.ny;
             }
-            let (rho, _, p) = if x < 1.0 { SOD_LEFT } else { SOD_RIGHT };
+            let (rho, p) = state_at(x, width);
             masses.push(rho * dx.powi(D as i32));
             u.push(p / ((setup.gamma - 1.0) * rho));
         }

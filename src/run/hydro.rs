@@ -61,7 +61,7 @@ impl Default for HydroRunOptions {
             kernel: KernelKind::Gaussian,
             h_factor: 1.0,
             integrator: IntegratorKind::Midpoint,
-            solver: VelocitySolverOptions::default(),
+            solver: hydro_solver(VelocitySolverOptions::default()),
             t_end: 1.0,
             dt_max: 0.01,
             hydro: HydroOptions::default(),
@@ -70,6 +70,14 @@ impl Default for HydroRunOptions {
             vtk: false,
         }
     }
+}
+
+/// `solver` with its columns measured against one scale (`SolverOptions::joint`): the
+/// components of v share one, and a transverse component that is round-off (Sod's v_y) would
+/// otherwise be chased to round-off of itself.
+pub fn hydro_solver(mut solver: VelocitySolverOptions) -> VelocitySolverOptions {
+    solver.krylov.joint = true;
+    solver
 }
 
 impl HydroRunOptions {

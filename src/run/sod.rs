@@ -10,6 +10,7 @@ use crate::error::{Error, Result};
 use crate::hydro::riemann::{RiemannSolution, State1d};
 use crate::hydro::EquationOfState;
 use crate::io::{plot_panels, PanelsOptions, XyPanel, XySeries, XyStyle};
+use crate::kernel::KernelKind;
 use crate::par::Par;
 use crate::problems::{sod, SodSetup, SOD_LEFT, SOD_RIGHT};
 
@@ -20,18 +21,28 @@ pub struct SodOptions {
     pub nx: usize,
     /// Particles across (each transverse axis); 20 in the DESIGN's 2D tube.
     pub ny: usize,
+    /// Width of the initial ramps between the states, in spacings (0: sharp, DESIGN §3).
+    pub smooth: f64,
     /// The run's shared options (t_end 0.2 by default; the equation of state must be an
     /// ideal gas).
     pub run: HydroRunOptions,
 }
 
 impl Default for SodOptions {
-    /// n_x = 400, 20 across, gamma = 5/3, to t = 0.2.
+    /// n_x = 400, 20 across, gamma = 5/3, to t = 0.2; Wendland C4 at h = 1.8 spacings and
+    /// ramps of 2 spacings between the states. The mass-conserving scheme needs both: the
+    /// truncated Gaussian's symmetric form loses definiteness at h = 1.5 spacings, C4's
+    /// stays definite, and CG's iterations grow so fast with h that h = 2 no longer finishes
+    /// in minutes; a sharp contact (8:1 in mass) makes xdot = A^-1 v ring until the solve
+    /// fails. docs/hydro.md has the figures.
     fn default() -> Self {
         SodOptions {
             nx: 400,
             ny: 20,
+            smooth: 2.0,
             run: HydroRunOptions {
+                kernel: KernelKind::WendlandC4,
+                h_factor: 1.8,
                 t_end: 0.2,
                 diag_every: 0.02,
                 ..Default::default()
@@ -133,6 +144,7 @@ pub fn run_sod<const D: usize>(
         nx: opts.nx,
         ny: opts.ny,
         gamma,
+        smooth: opts.smooth,
     })?;
     let state = |s: (f64, f64, f64)| State1d {
         rho: s.0,

@@ -15,6 +15,10 @@ pub struct SolverOptions {
     pub restart: usize,
     /// Keep the residual history.
     pub record_history: bool,
+    /// Columns share one scale: each column's relative residual is taken against the largest
+    /// column's ||b|| (the components of one vector field), so a component that is round-off
+    /// is not solved to round-off of itself. Off by default: each column against its own ||b||.
+    pub joint: bool,
 }
 
 impl Default for SolverOptions {
@@ -25,6 +29,7 @@ impl Default for SolverOptions {
             max_iter: 1000,
             restart: 50,
             record_history: true,
+            joint: false,
         }
     }
 }

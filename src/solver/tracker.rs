@@ -64,9 +64,10 @@ impl<'s, 'm> Tracker<'s, 'm> {
         }
         let mut bnorm = vec![0.0; k];
         reducer.norm(sys.b, sys.weights, &mut bnorm);
+        let largest = bnorm.iter().fold(0.0f64, |m, &b| m.max(b));
         let target: Vec<f64> = bnorm
             .iter()
-            .map(|&b| (opts.rtol * b).max(opts.atol))
+            .map(|&b| (opts.rtol * if opts.joint { largest } else { b }).max(opts.atol))
             .collect();
         let mut active = vec![true; k];
         for c in 0..k {

@@ -14,6 +14,21 @@ pub struct Residual {
     pub two: f64,
     /// In the max norm: ||v - A xdot||_inf / ||v||_inf.
     pub inf: f64,
+    /// In the 2-norm, every column against the largest column's ||v|| (`SolverOptions::joint`).
+    pub two_joint: f64,
+    /// In the max norm, every column against the largest column's ||v||_inf.
+    pub inf_joint: f64,
+}
+
+impl Residual {
+    /// The 2-norm and max-norm residuals the solver's `joint` option asks for.
+    pub fn pick(&self, joint: bool) -> (f64, f64) {
+        if joint {
+            (self.two_joint, self.inf_joint)
+        } else {
+            (self.two, self.inf)
+        }
+    }
 }
 
 /// Measures the residual of `xdot` by applying A afresh, evaluated by `strategy`, except
@@ -71,6 +86,7 @@ pub fn residual_of(
         }
     });
     let mut out = Residual::default();
+    let (mut rn_max, mut vn_max, mut ri_max, mut vi_max) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for c in 0..k {
         let (mut rn, mut vn, mut ri, mut vi) = (0.0, 0.0, 0.0f64, 0.0f64);
         for i in 0..n {
@@ -83,7 +99,11 @@ pub fn residual_of(
         // (rn / vn).sqrt(), not a quotient of norms: one rounding fewer.
         out.two = out.two.max(relative(rn, vn).sqrt());
         out.inf = out.inf.max(relative(ri, vi));
+        (rn_max, vn_max) = (rn_max.max(rn), vn_max.max(vn));
+        (ri_max, vi_max) = (ri_max.max(ri), vi_max.max(vi));
     }
+    out.two_joint = relative(rn_max, vn_max).sqrt();
+    out.inf_joint = relative(ri_max, vi_max);
     out
 }
 

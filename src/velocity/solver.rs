@@ -265,7 +265,17 @@ impl VelocitySolver {
                 merge(stats, prev);
             }
             stats.setup_seconds = setup;
-            measure(config, strategy, &mut self.check, v, xdot, ncols, stats)?;
+            let joint = self.opts.krylov.joint;
+            measure(
+                config,
+                strategy,
+                &mut self.check,
+                v,
+                xdot,
+                ncols,
+                joint,
+                stats,
+            )?;
             let tol = self.opts.krylov.rtol;
             let worst = stats.true_residual.max(stats.true_residual_inf);
             let retry =
@@ -333,6 +343,7 @@ impl VelocitySolver {
             v,
             xdot,
             ncols,
+            self.opts.krylov.joint,
             &mut stats,
         )?;
         // A factorisation has no tolerance to miss; it fails only by producing non-finite
@@ -417,13 +428,13 @@ fn measure<const D: usize>(
     v: &[f64],
     xdot: &[f64],
     k: usize,
+    joint: bool,
     stats: &mut SolveStats,
 ) -> Result<()> {
     // Fails only where an on-the-fly operator cannot get its kd-tree.
     let r = true_residual(config, strategy, v, xdot, k, check)?;
     stats.operator_applications += 1;
-    stats.true_residual = r.two;
-    stats.true_residual_inf = r.inf;
+    (stats.true_residual, stats.true_residual_inf) = r.pick(joint);
     Ok(())
 }
 

@@ -21,6 +21,7 @@ mod cli;
 mod glass;
 mod gradient;
 mod hydro;
+mod hydro_runs;
 mod ic_clusters;
 mod ic_fill;
 mod ic_refactor;

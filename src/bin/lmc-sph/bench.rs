@@ -43,6 +43,10 @@ pub struct BenchArgs {
     /// Also write the measurements as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Only the hydrodynamic step of both schemes (2D; --n, default 1e5,1e6; at the most
+    /// threads of --threads), as a markdown table into --out.
+    #[arg(long)]
+    pub hydro: bool,
 }
 
 /// A parsed --n list (a newtype so clap keeps it as one value).
@@ -61,8 +65,51 @@ fn parse_threads(s: &str) -> Result<Threads> {
     report::parse_threads(s).map(Threads)
 }
 
+/// Runs the hydrodynamic step table.
+fn run_hydro(args: &BenchArgs) -> std::result::Result<(), Failure> {
+    let counts = args
+        .n
+        .as_ref()
+        .map_or_else(|| vec![100_000, 1_000_000], |c| c.0.clone());
+    let threads = args.threads.0.iter().copied().max().unwrap_or(1);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error::invalid("threads", e.to_string()))?;
+    let reps = if args.quick { 1 } else { 3 };
+    let rows = pool.install(|| {
+        report::hydro::measure_hydro(&counts, reps, &mut |l| eprintln!("bench: {l}"))
+    })?;
+    let md = format!(
+        "{}
+{}",
+        report::hydro::hydro_markdown(&rows, threads),
+        {
+            let m = report::machine::Machine::detect();
+            format!(
+                "Machine: {}, {} logical CPUs, {:.1} GiB, load {} at the start, {}.\n",
+                m.cpu,
+                m.cores,
+                m.memory_bytes as f64 / (1u64 << 30) as f64,
+                m.load_at_start,
+                report::machine::utc_now()
+            )
+        }
+    );
+    print!("{md}");
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    std::fs::write(&args.out, &md).map_err(|e| Error::io(&args.out, e))?;
+    eprintln!("bench: wrote {}", args.out.display());
+    Ok(())
+}
+
 /// Runs the report.
 pub fn run(args: &BenchArgs) -> std::result::Result<(), Failure> {
+    if args.hydro {
+        return run_hydro(args);
+    }
     let mut options = BenchOptions::new(
         args.quick,
         args.dim.map(usize::from),

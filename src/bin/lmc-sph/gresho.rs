@@ -34,7 +34,9 @@ pub fn run(args: &GreshoArgs) -> std::result::Result<(), Failure> {
         seed: args.seed,
         convergence: args.convergence,
         n_max: args.n_max,
-        run: args.hydro.options(1.0, "out/gresho"),
+        run: args
+            .hydro
+            .options(&GreshoOptions::default().run, "out/gresho"),
     };
     let (bar, mut progress) = args.hydro.progress();
     let result = args

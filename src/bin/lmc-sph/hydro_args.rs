@@ -9,6 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use lmc_sph::hydro::{EquationOfState, HydroOptions, ViscosityOptions, ViscositySwitch};
 use lmc_sph::integrate::IntegratorKind;
 use lmc_sph::prelude::*;
+use lmc_sph::run::hydro::hydro_solver;
 use lmc_sph::run::hydro::{HydroProgress, HydroRunOptions};
 use lmc_sph::solver::SolverOptions;
 
@@ -23,12 +24,12 @@ pub struct HydroArgs {
     /// Schemes to run.
     #[arg(long, value_enum, default_value_t = Schemes::Both)]
     pub scheme: Schemes,
-    /// Kernel.
-    #[arg(long, default_value = "gaussian", value_parser = named::<KernelKind>())]
-    pub kernel: KernelKind,
-    /// Smoothing length over the particle spacing.
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = positive)]
-    pub h_factor: f64,
+    /// Kernel [default: wendland-c4 for sod, gaussian for gresho].
+    #[arg(long, value_parser = named::<KernelKind>())]
+    pub kernel: Option<KernelKind>,
+    /// Smoothing length over the particle spacing [default: 1.8 for sod, 1 for gresho].
+    #[arg(long, allow_negative_numbers = true, value_parser = positive)]
+    pub h_factor: Option<f64>,
     /// Time integrator.
     #[arg(long, default_value = "midpoint", value_parser = named::<IntegratorKind>())]
     pub integrator: IntegratorKind,
@@ -64,18 +65,20 @@ pub struct HydroArgs {
 }
 
 impl HydroArgs {
-    /// The library's options, with the problem's end time and output directory as defaults.
-    pub fn options(&self, t_end: f64, out: &str) -> HydroRunOptions {
+    /// The library's options over the problem's `defaults` (its end time, kernel and h factor),
+    /// writing to `out` unless --out says otherwise.
+    pub fn options(&self, defaults: &HydroRunOptions, out: &str) -> HydroRunOptions {
+        let t_end = defaults.t_end;
         let mut viscosity = ViscosityOptions::for_switch(self.viscosity);
         if let Some(a) = self.alpha {
             viscosity.alpha = a;
         }
         HydroRunOptions {
             schemes: self.scheme.kinds(),
-            kernel: self.kernel,
-            h_factor: self.h_factor,
+            kernel: self.kernel.unwrap_or(defaults.kernel),
+            h_factor: self.h_factor.unwrap_or(defaults.h_factor),
             integrator: self.integrator,
-            solver: self.solve.options(SolverOptions::default().restart),
+            solver: hydro_solver(self.solve.options(SolverOptions::default().restart)),
             t_end: self.t_end.unwrap_or(t_end),
             dt_max: self.dt,
             hydro: HydroOptions {

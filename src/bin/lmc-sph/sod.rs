@@ -16,6 +16,10 @@ pub struct SodArgs {
     /// Particles across, on each transverse axis.
     #[arg(long, default_value_t = 20)]
     pub ny: usize,
+    /// Width of logistic ramps joining the two states at the interfaces, in spacings (0: the
+    /// sharp discontinuity).
+    #[arg(long, default_value_t = SodOptions::default().smooth, allow_negative_numbers = true)]
+    pub smooth: f64,
     /// Dimension (3: a periodic tube of ny x ny particles across).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
     pub dim: u8,
@@ -28,7 +32,8 @@ pub fn run(args: &SodArgs) -> std::result::Result<(), Failure> {
     let opts = SodOptions {
         nx: args.nx,
         ny: args.ny,
-        run: args.hydro.options(0.2, "out/sod"),
+        smooth: args.smooth,
+        run: args.hydro.options(&SodOptions::default().run, "out/sod"),
     };
     let (bar, mut progress) = args.hydro.progress();
     let result = args.hydro.solve.threads.install(|| match args.dim {

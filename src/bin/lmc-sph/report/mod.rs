@@ -20,6 +20,7 @@
 
 pub mod apps;
 pub mod cases;
+pub mod hydro;
 pub mod machine;
 pub mod markdown;
 pub mod memory;

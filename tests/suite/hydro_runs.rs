@@ -1,0 +1,311 @@
+//! The hydrodynamic problems end to end: the Sod tube against the exact Riemann solution, the
+//! Gresho vortex's convergence, a 3D uniform state, and the `sod` / `gresho` subcommands'
+//! files (summary, snapshots that read back bit-exact, VTK that reads back, bad flags refused).
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use lmc_sph::hydro::{EquationOfState, Hydro, HydroOptions};
+use lmc_sph::integrate::{Integrator, IntegratorKind};
+use lmc_sph::io::read_vtu;
+use lmc_sph::io::snapshot::read_snapshot;
+use lmc_sph::prelude::*;
+use lmc_sph::problems::{arrange, unit_box_particles, Arrangement};
+use lmc_sph::run::gresho::{run_gresho, GreshoOptions};
+use lmc_sph::run::hydro::HydroRunOptions;
+use lmc_sph::run::sod::{run_sod, SodOptions};
+use serde_json::Value;
+
+fn lmc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lmc-sph"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("cli-hydro-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Must-show 3: each scheme at n_x = 400 within 5 % of the exact solution in every relative
+/// L1 of the window; the mass is a sum of fixed masses, so it drifts by nothing at all. The
+/// mass-conserving scheme runs at the subcommand's defaults (Wendland C4, h = 1.8 spacings,
+/// ramps of 2 spacings); the standard scheme misses the bound there (its constant h
+/// under-resolves the rarefied star region, where the spacing doubles) and meets it with the
+/// Gaussian at h = 1.5 spacings and sharp states, a kernel whose symmetric form is indefinite
+/// at that h, so the mass-conserving scheme cannot use it. docs/hydro.md has both tables.
+fn sod_cases(ny: usize) -> [SodOptions; 2] {
+    let mc = SodOptions {
+        ny,
+        run: HydroRunOptions {
+            schemes: vec![SchemeKind::MassConserving],
+            ..SodOptions::default().run
+        },
+        ..Default::default()
+    };
+    let standard = SodOptions {
+        ny,
+        smooth: 0.0,
+        run: HydroRunOptions {
+            schemes: vec![SchemeKind::Standard],
+            kernel: KernelKind::Gaussian,
+            h_factor: 1.5,
+            ..SodOptions::default().run
+        },
+        ..Default::default()
+    };
+    [standard, mc]
+}
+
+fn assert_sod_bound<const D: usize>(ny: usize) {
+    for opts in sod_cases(ny) {
+        let r = run_sod::<D>(&opts, Par::Rayon, &mut |_| {}).unwrap();
+        let run = &r.runs[0];
+        let (l1, s) = (run.l1, run.run.scheme);
+        assert!(l1.density < 0.05, "{D}D {s}: density {}", l1.density);
+        assert!(l1.velocity_x < 0.05, "{D}D {s}: velocity {}", l1.velocity_x);
+        assert!(l1.pressure < 0.05, "{D}D {s}: pressure {}", l1.pressure);
+        assert_eq!(run.run.drifts.mass, 0.0, "{D}D {s}");
+    }
+}
+
+#[test]
+fn sod_at_nx_400_meets_the_l1_bound_in_both_schemes() {
+    assert_sod_bound::<2>(20);
+}
+
+/// The thin periodic 3D tube (10 x 10 across: the Gaussian's support 4.5 spacings must stay
+/// below half the width) meets the 2D bound; minutes in release, so run with `--ignored`.
+#[test]
+#[ignore = "minutes: cargo test --release --test suite -- --ignored hydro_runs::"]
+fn sod_in_a_thin_3d_tube_meets_the_same_bound() {
+    assert_sod_bound::<3>(10);
+}
+
+/// Must-show 4: L1(v_phi) falls from 32^2 to 64^2 to 128^2 in both schemes (minutes: run
+/// with `--ignored`; `lmc-sph gresho --convergence` prints the same study).
+#[test]
+#[ignore = "minutes: cargo test --release --test suite -- --ignored hydro_runs::"]
+fn gresho_converges_from_32_squared_to_128_squared() {
+    let mut by_scheme = std::collections::BTreeMap::<String, Vec<(usize, f64)>>::new();
+    for n in [1024, 4096, 16384] {
+        let opts = GreshoOptions {
+            n,
+            ..Default::default()
+        };
+        let r = run_gresho(&opts, Par::Rayon, &mut |_| {}).unwrap();
+        for run in &r.runs {
+            by_scheme
+                .entry(run.run.scheme.to_string())
+                .or_default()
+                .push((n, run.l1_vphi));
+        }
+    }
+    for (s, pts) in by_scheme {
+        assert!(pts[2].1 < pts[1].1 && pts[1].1 < pts[0].1, "{s}: {pts:?}");
+    }
+}
+
+/// Must-show 2 in 3D: a uniform state in uniform motion on a periodic lattice stays as it is
+/// (forces cancel by the lattice's symmetry) and the solve stops at its warm start xdot = v.
+#[test]
+fn a_uniform_state_stays_uniform_in_3d() {
+    let n = 512; // 8^3
+    let pos = arrange::<3>(Arrangement::Lattice, n, 1).unwrap();
+    // h = 1.2 spacings: the cut-off 3.6 spacings is no lattice distance (see hydro::).
+    let p = unit_box_particles(pos, 1.2).unwrap();
+    let kernel = Kernel::new(KernelKind::Gaussian, 3).unwrap();
+    let x0: Vec<f64> = p.positions().iter().flatten().copied().collect();
+    let v0 = [0.2, -0.1, 0.3];
+    for kind in SchemeKind::ALL {
+        let mut sys = Hydro::<3>::new(
+            kind,
+            VelocitySolverOptions::default(),
+            HydroOptions::default(),
+            Domain::periodic_unit(),
+            kernel,
+            p.masses().to_vec(),
+            p.h().to_vec(),
+            Par::Rayon,
+        )
+        .unwrap();
+        let v: Vec<f64> = (0..n).flat_map(|_| v0).collect();
+        let mut block = sys.initial_block(&v, &vec![1.5; n]).unwrap();
+        sys.scheme_mut().set_particle_velocity(&v).unwrap();
+        let mut x = x0.clone();
+        let mut integ = Integrator::new(IntegratorKind::SspRk3, x.len(), block.len());
+        let (dt, steps) = (0.002, 5);
+        for s in 0..steps {
+            integ
+                .step(&mut sys, s as f64 * dt, dt, &mut x, &mut block)
+                .unwrap();
+        }
+        let t = dt * steps as f64;
+        for i in 0..n {
+            for k in 0..3 {
+                assert!((block[3 * i + k] - v0[k]).abs() < 1e-12, "{kind} v");
+                let want = (x0[3 * i + k] + v0[k] * t).rem_euclid(1.0);
+                let d = (x[3 * i + k] - want).abs();
+                assert!(d.min(1.0 - d) < 1e-12, "{kind} x");
+            }
+            assert!((block[3 * n + i] - 1.5).abs() < 1e-12, "{kind} u");
+        }
+        for r in sys.records() {
+            assert!(r.iterations <= 1, "{kind}: {} iterations", r.iterations);
+            assert!(r.true_residual_inf <= 1e-12, "{kind}");
+        }
+        assert!(matches!(
+            sys.options().eos,
+            EquationOfState::IdealGas { .. }
+        ));
+    }
+}
+
+/// The subcommand's files: the summary's fields, snapshots with the hydro columns that read
+/// back bit-exact, and VTK files (with their series) whose arrays equal the snapshot's.
+#[test]
+fn sod_writes_its_summary_snapshots_and_vtk() {
+    let out = scratch("sod");
+    let o = lmc(&[
+        "sod",
+        "--nx",
+        "40",
+        "--ny",
+        "10",
+        "--t-end",
+        "0.02",
+        "--vtk",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for (run, scheme) in runs.iter().zip(["standard", "mass-conserving"]) {
+        assert_eq!(run["scheme"], scheme);
+        for q in ["density", "velocity_x", "pressure"] {
+            assert!(run["l1"][q].as_f64().unwrap().is_finite(), "{q}");
+        }
+        for q in ["mass", "momentum", "angular_momentum", "energy"] {
+            assert!(run["drifts"][q].as_f64().unwrap().is_finite(), "{q}");
+        }
+        let csv = out.join(format!("snapshots/{scheme}_t0.020.csv"));
+        let snap = read_snapshot(&csv).unwrap();
+        let header = std::fs::read_to_string(&csv).unwrap();
+        assert!(header.starts_with("id,x,y,mass,h,rho,vx,vy,xdot_x,xdot_y,u,P\n"));
+        let hc = snap.hydro.as_ref().expect("hydro columns");
+        assert_eq!(snap.masses.len(), 400);
+        let vtu = read_vtu(&csv.with_extension("vtu")).unwrap();
+        assert_eq!(vtu.len(), 400);
+        let field = |name: &str| {
+            let f = vtu.fields.iter().find(|f| f.0 == name).unwrap();
+            f.2.clone()
+        };
+        // Binary Float64 in the VTK file: the very bits of the CSV.
+        assert_eq!(field("rho"), snap.rho);
+        assert_eq!(field("P"), hc.p);
+        assert_eq!(field("u"), hc.u);
+        let v3: Vec<f64> = snap.v.chunks(2).flat_map(|c| [c[0], c[1], 0.0]).collect();
+        assert_eq!(field("v"), v3);
+        for i in 0..400 {
+            assert_eq!(vtu.points[3 * i], snap.positions[2 * i]);
+        }
+    }
+    let pvd = std::fs::read_to_string(out.join("sod.pvd")).unwrap();
+    assert!(pvd.contains("snapshots/standard_t0.020.vtu"), "{pvd}");
+    assert!(std::fs::metadata(out.join("sod.png")).unwrap().len() > 0);
+}
+
+#[test]
+fn gresho_writes_its_summary() {
+    let out = scratch("gresho");
+    let o = lmc(&[
+        "gresho",
+        "--n",
+        "256",
+        "--t-end",
+        "0.02",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for run in summary["runs"].as_array().unwrap() {
+        assert_eq!(run["n"], 256);
+        let l1 = run["l1_vphi"].as_f64().unwrap();
+        // Early on the vortex is still close to its exact profile (v_phi up to 1).
+        assert!(l1.is_finite() && l1 < 0.05, "{l1}");
+        let times = run["times"].as_array().unwrap();
+        assert!(times.len() >= 2);
+        assert!(times[0]["max_abs"].as_f64().unwrap() >= 0.0);
+    }
+    assert!(std::fs::metadata(out.join("gresho.png")).unwrap().len() > 0);
+    let snap = read_snapshot(&out.join("snapshots/standard_t0.020.csv")).unwrap();
+    assert!(snap.hydro.is_some());
+}
+
+/// Must-show 6 at the command line: bad physics is refused before any work, with the flag's
+/// name, exit code 2 and no panic.
+#[test]
+fn bad_physics_flags_are_refused() {
+    for (flag, value, says) in [
+        ("--courant", "0", "courant"),
+        ("--courant", "1.5", "courant"),
+        ("--gamma", "1", "gamma"),
+        ("--gamma", "nan", "gamma"),
+        ("--alpha", "-1", "alpha"),
+        ("--smooth", "-1", "smooth"),
+    ] {
+        let out = scratch("bad");
+        let o = lmc(&[
+            "sod",
+            "--nx",
+            "40",
+            flag,
+            value,
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr).to_lowercase();
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}: {err}");
+        assert!(err.contains(says), "{flag} {value}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(!out.join("summary.json").exists());
+    }
+}
+
+/// Every integrator moves a shock tube with forces: the run finishes, mass is exact, and in
+/// the standard scheme (which conserves energy pair by pair) the total energy drifts only by
+/// the integrator's error, far below the 1e-3 a broken stage would leave.
+#[test]
+fn every_integrator_runs_the_shock_tube() {
+    for integrator in IntegratorKind::ALL {
+        let mut opts = SodOptions {
+            nx: 40,
+            ny: 10,
+            ..Default::default()
+        };
+        opts.run.t_end = 0.05;
+        opts.run.integrator = integrator;
+        let r = run_sod::<2>(&opts, Par::Rayon, &mut |_| {}).unwrap();
+        for run in &r.runs {
+            let d = run.run.drifts;
+            assert_eq!(d.mass, 0.0, "{integrator}");
+            if run.run.scheme == SchemeKind::Standard {
+                assert!(
+                    d.energy.abs() < 1e-3,
+                    "{integrator}: energy drift {}",
+                    d.energy
+                );
+            }
+        }
+    }
+}
