@@ -88,7 +88,7 @@ pub fn write_vtu(
             format!("{dim} (expected 1, 2 or 3)"),
         ));
     }
-    if positions.len() % dim != 0 {
+    if !positions.len().is_multiple_of(dim) {
         return Err(Error::invalid(
             "VTK positions",
             format!(
@@ -235,7 +235,7 @@ pub fn read_vtu(path: &Path) -> Result<VtuData> {
     let points: Vec<f64> = points
         .cast_into()
         .ok_or_else(|| parse_error("points are not numbers".into()))?;
-    if points.len() % 3 != 0 {
+    if !points.len().is_multiple_of(3) {
         return Err(parse_error(format!(
             "{} point coordinates is not a multiple of 3",
             points.len()

@@ -57,7 +57,7 @@ fn state_at(x: f64, width: f64) -> (f64, f64) {
 
 /// The shock tube's initial state.
 pub fn sod<const D: usize>(setup: &SodSetup) -> Result<InitialState<D>> {
-    if setup.nx < 4 || setup.nx % 2 != 0 {
+    if setup.nx < 4 || !setup.nx.is_multiple_of(2) {
         return Err(Error::invalid(
             "nx",
             format!("{} (an even count >= 4)", setup.nx),

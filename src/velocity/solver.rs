@@ -248,7 +248,6 @@ impl VelocitySolver {
         // matrix-free A afresh. If round-off puts that a hair above the tolerance, tighten and
         // continue from where the solve stopped (a few iterations at most).
         let mut opts = self.opts.krylov;
-        let strategy = self.opts.strategy;
         let mut total: Option<SolveStats> = None;
         let mut result;
         let mut attempts = 0;
@@ -265,17 +264,7 @@ impl VelocitySolver {
                 merge(stats, prev);
             }
             stats.setup_seconds = setup;
-            let joint = self.opts.krylov.joint;
-            measure(
-                config,
-                strategy,
-                &mut self.check,
-                v,
-                xdot,
-                ncols,
-                joint,
-                stats,
-            )?;
+            measure(config, &self.opts, &mut self.check, v, xdot, ncols, stats)?;
             let tol = self.opts.krylov.rtol;
             let worst = stats.true_residual.max(stats.true_residual_inf);
             let retry =
@@ -335,15 +324,13 @@ impl VelocitySolver {
             reason: Some(StopReason::Converged),
             ..Default::default()
         };
-        let strategy = self.opts.strategy;
         measure(
             config,
-            strategy,
+            &self.opts,
             &mut self.check,
             v,
             xdot,
             ncols,
-            self.opts.krylov.joint,
             &mut stats,
         )?;
         // A factorisation has no tolerance to miss; it fails only by producing non-finite
@@ -423,18 +410,17 @@ impl VelocitySolver {
 /// The true residual of `xdot` into `stats`: one more operator application.
 fn measure<const D: usize>(
     config: &Configuration<D>,
-    strategy: Strategy,
+    opts: &VelocitySolverOptions,
     check: &mut Vec<f64>,
     v: &[f64],
     xdot: &[f64],
     k: usize,
-    joint: bool,
     stats: &mut SolveStats,
 ) -> Result<()> {
     // Fails only where an on-the-fly operator cannot get its kd-tree.
-    let r = true_residual(config, strategy, v, xdot, k, check)?;
+    let r = true_residual(config, opts.strategy, v, xdot, k, check)?;
     stats.operator_applications += 1;
-    (stats.true_residual, stats.true_residual_inf) = r.pick(joint);
+    (stats.true_residual, stats.true_residual_inf) = r.pick(opts.krylov.joint);
     Ok(())
 }
 

@@ -83,8 +83,7 @@ fn the_pair_conserves_momentum_pairwise() {
     let i = side([0.3, -0.2], 1.3, 1.1, 2.0, 1.4, 1.0);
     let j = side([-0.5, 0.4], 0.7, 0.9, 1.5, 1.2, 0.8);
     let dx = [0.013, -0.007];
-    let r = (dx[0] * dx[0] + dx[1] * dx[1]) as f64;
-    let r = r.sqrt();
+    let r = f64::hypot(dx[0], dx[1]);
     let kernel = Kernel::new(KernelKind::WendlandC4, 2).unwrap();
     let gw = kernel.gradient(&dx, 0.02);
     let back = kernel.gradient(&[-dx[0], -dx[1]], 0.02);
@@ -113,7 +112,7 @@ fn viscosity_vanishes_for_receding_pairs_and_uniform_flow() {
     let i = side(v, 1.0, 1.0, 0.0, 1.0, 1.0);
     let j = side(v, 1.0, 1.0, 0.0, 1.0, 1.0);
     let dx = [0.01, 0.004];
-    let r = (dx[0] * dx[0] + dx[1] * dx[1] as f64).sqrt();
+    let r = f64::hypot(dx[0], dx[1]);
     let gw = Kernel::new(KernelKind::CubicSpline, 2)
         .unwrap()
         .gradient(&dx, 0.02);
