@@ -12,7 +12,8 @@
 //! This crate applies A matrix-free through kd-tree neighbour queries (periodic boxes included),
 //! assembles it for checks and preconditioners, solves it with preconditioned Krylov methods at
 //! every stage of an explicit integrator, and runs the standard and the mass-conserving
-//! schemes side by side on the paper's shear flow.
+//! schemes side by side on the paper's shear flow and, with pressure, viscosity, energy and
+//! gravity ([`hydro`]), on the Sod shock tube and the Gresho vortex.
 //!
 //! The paper: Yusuke Imaeda (National Astronomical Observatory of Japan) and Shu-ichiro
 //! Inutsuka (Kyoto University), *The Local Mass Conservation in SPH*; the method in full:
@@ -47,13 +48,14 @@
 //! | [`precond`] | preconditioners, built from an assembled matrix |
 //! | [`solver`] | CG, GMRES, MINRES, BiCGSTAB over any operator and preconditioner |
 //! | [`velocity`] | the solve of Eq. (1) for a configuration: xdot = A^-1 v, its defaults and its check |
-//! | [`gradient`] | SPH velocity gradients (the evolved-velocity mode) |
+//! | [`gradient`] | SPH gradients of velocities and scalar fields |
 //! | [`diagnostics`] | density errors, solve summaries |
 //! | [`integrate`] | explicit integrators over a small [`System`](integrate::System) trait |
 //! | [`scheme`] | the standard and the mass-conserving scheme |
-//! | [`problems`] | initial conditions: lattices, glass, shear flow, a random field |
-//! | [`io`] | CSV and JSON snapshots, Matrix Market, PNG figures |
-//! | [`run`] | the shear-flow reproduction, [`run_shear`](run::run_shear) |
+//! | [`hydro`] | pressure, viscosity, energy, gravity: pair functions, loops, the [`Hydro`](hydro::Hydro) system |
+//! | [`problems`] | initial conditions: lattices, glass, shear flow, Sod, Gresho, a random field |
+//! | [`io`] | CSV and JSON snapshots, Matrix Market, PNG figures, VTK |
+//! | [`run`] | the shear-flow reproduction, [`run_shear`](run::run_shear); the Sod and Gresho runs |
 //!
 //! The [`prelude`] holds the types a solve and a run need. The command line `lmc-sph`
 //! (`src/bin/lmc-sph/`) adds no physics: every number it prints comes from these modules.
