@@ -5,7 +5,8 @@
 use serde::Serialize;
 
 use super::hydro::{
-    run_hydro, write_summary, HydroProblem, HydroProgress, HydroRun, HydroRunOptions,
+    plot_conservation, run_hydro, write_summary, HydroProblem, HydroProgress, HydroRun,
+    HydroRunOptions,
 };
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
@@ -197,6 +198,9 @@ pub fn run_gresho(
     write_summary(&opts.run, &result)?;
     if let Some(out) = &opts.run.out {
         plot_gresho(&out.join("gresho.png"), &result)?;
+        let runs: Vec<&HydroRun> = result.runs.iter().map(|r| &r.run).collect();
+        let title = "Gresho–Chan vortex: conservation";
+        plot_conservation(&out.join("conservation.png"), title, &runs)?;
         if opts.convergence {
             plot_convergence(&out.join("convergence.png"), &result)?;
         }

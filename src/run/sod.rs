@@ -4,7 +4,8 @@
 use serde::Serialize;
 
 use super::hydro::{
-    run_hydro, write_summary, HydroProblem, HydroProgress, HydroRun, HydroRunOptions,
+    plot_conservation, run_hydro, write_summary, HydroProblem, HydroProgress, HydroRun,
+    HydroRunOptions,
 };
 use crate::error::{Error, Result};
 use crate::hydro::riemann::{RiemannSolution, State1d};
@@ -189,6 +190,12 @@ pub fn run_sod<const D: usize>(
     write_summary(&opts.run, &result)?;
     if let Some(out) = &opts.run.out {
         plot_sod::<D>(&out.join("sod.png"), &result, &exact)?;
+        let runs: Vec<&HydroRun> = result.runs.iter().map(|r| &r.run).collect();
+        plot_conservation(
+            &out.join("conservation.png"),
+            "Sod shock tube: conservation",
+            &runs,
+        )?;
     }
     Ok(result)
 }

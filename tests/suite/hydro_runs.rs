@@ -218,7 +218,9 @@ fn sod_writes_its_summary_snapshots_and_vtk() {
     }
     let pvd = std::fs::read_to_string(out.join("sod.pvd")).unwrap();
     assert!(pvd.contains("snapshots/standard_t0.020.vtu"), "{pvd}");
-    assert!(std::fs::metadata(out.join("sod.png")).unwrap().len() > 0);
+    for f in ["sod.png", "conservation.png"] {
+        assert!(std::fs::metadata(out.join(f)).unwrap().len() > 0, "{f}");
+    }
 }
 
 #[test]
