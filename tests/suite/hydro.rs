@@ -215,12 +215,16 @@ fn balsara_is_small_in_shear_and_near_one_in_compression() {
 }
 
 /// A hydro system on the periodic unit box, lattice of `n`, uniform rho = 1, P = 1.
-fn uniform_system(kind: SchemeKind, hydro: HydroOptions, n: usize) -> (Hydro<2>, Vec<f64>) {
-    let pos = arrange::<2>(Arrangement::Lattice, n, 1).unwrap();
+fn uniform_system<const D: usize>(
+    kind: SchemeKind,
+    hydro: HydroOptions,
+    n: usize,
+) -> (Hydro<D>, Vec<f64>) {
+    let pos = arrange::<D>(Arrangement::Lattice, n, 1).unwrap();
     // h = 1.2 spacings: the Gaussian's cut-off 3h = 3.6 spacings is no lattice distance, so
     // no neighbour sits at the cut where rounding could keep it on one side and drop its mirror.
     let p = unit_box_particles(pos, 1.2).unwrap();
-    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+    let kernel = Kernel::new(KernelKind::Gaussian, D).unwrap();
     let x: Vec<f64> = p.positions().iter().flatten().copied().collect();
     // An absolute floor at round-off: at rest the right-hand side v is itself round-off, which
     // a relative tolerance alone would chase.
@@ -240,19 +244,22 @@ fn uniform_system(kind: SchemeKind, hydro: HydroOptions, n: usize) -> (Hydro<2>,
     (sys, x)
 }
 
-#[test]
-fn a_uniform_state_stays_uniform_in_both_schemes() {
-    let n = 400;
-    let opts = HydroOptions::default();
+/// Must-show 2: on a periodic lattice of `n`, each state moving uniformly at `v0` (at rest
+/// included) stays as it is under `integrator` in both schemes.
+fn assert_uniform_state_stays<const D: usize>(
+    n: usize,
+    v0s: &[[f64; D]],
+    integrator: IntegratorKind,
+) {
     for kind in SchemeKind::ALL {
-        for v0 in [[0.0, 0.0], [0.3, -0.2]] {
-            let (mut sys, x0) = uniform_system(kind, opts, n);
+        for &v0 in v0s {
+            let (mut sys, x0) = uniform_system::<D>(kind, HydroOptions::default(), n);
             let v: Vec<f64> = (0..n).flat_map(|_| v0).collect();
             let u = vec![1.5; n]; // P = (gamma - 1) rho u = 1
             let mut block = sys.initial_block(&v, &u).unwrap();
             sys.scheme_mut().set_particle_velocity(&v).unwrap();
             let mut x = x0.clone();
-            let mut integ = Integrator::new(IntegratorKind::Midpoint, x.len(), block.len());
+            let mut integ = Integrator::new(integrator, x.len(), block.len());
             let (dt, steps) = (0.002, 10);
             for s in 0..steps {
                 integ
@@ -263,35 +270,47 @@ fn a_uniform_state_stays_uniform_in_both_schemes() {
             // Forces cancel by the lattice's symmetry to round-off: v and u stay, x moves
             // rigidly with v (positions of order 1, so 1e-12 is round-off over 10 steps).
             for i in 0..n {
-                for k in 0..2 {
+                for k in 0..D {
+                    let vk = block[D * i + k];
+                    assert!((vk - v0[k]).abs() < 1e-12, "{D}D {kind} v {vk}");
+                    let want = (x0[D * i + k] + v0[k] * t).rem_euclid(1.0);
+                    let d = (x[D * i + k] - want).abs();
                     assert!(
-                        (block[2 * i + k] - v0[k]).abs() < 1e-12,
-                        "{kind} v {}",
-                        block[2 * i + k]
+                        d.min(1.0 - d) < 1e-12,
+                        "{D}D {kind} x {} {want}",
+                        x[D * i + k]
                     );
-                    let want = (x0[2 * i + k] + v0[k] * t).rem_euclid(1.0);
-                    let d = (x[2 * i + k] - want).abs();
-                    assert!(d.min(1.0 - d) < 1e-12, "{kind} x {} {want}", x[2 * i + k]);
                 }
-                assert!((block[2 * n + i] - 1.5).abs() < 1e-12, "{kind} u");
+                assert!((block[D * n + i] - 1.5).abs() < 1e-12, "{D}D {kind} u");
             }
             // The mass-conserving solve starts at its answer (xdot = v) and stops at once.
             for r in sys.records() {
                 assert!(
                     r.iterations <= 1,
-                    "{kind} {v0:?}: {} iterations",
+                    "{D}D {kind} {v0:?}: {} iterations",
                     r.iterations
                 );
                 // Relative to ||v||: meaningful in motion; at rest v is round-off and the
                 // rigid positions above check xdot instead.
+                let rest = v0.iter().all(|&a| a == 0.0);
                 assert!(
-                    v0 == [0.0; 2] || r.true_residual_inf <= 1e-12,
-                    "{kind}: {}",
+                    rest || r.true_residual_inf <= 1e-12,
+                    "{D}D {kind}: {}",
                     r.true_residual_inf
                 );
             }
         }
     }
+}
+
+#[test]
+fn a_uniform_state_stays_uniform_in_both_schemes() {
+    assert_uniform_state_stays::<2>(400, &[[0.0, 0.0], [0.3, -0.2]], IntegratorKind::Midpoint);
+}
+
+#[test]
+fn a_uniform_state_stays_uniform_in_3d() {
+    assert_uniform_state_stays::<3>(512, &[[0.0; 3], [0.2, -0.1, 0.3]], IntegratorKind::SspRk3);
 }
 
 #[test]
@@ -414,7 +433,7 @@ fn bad_physics_is_refused_before_any_work() {
     assert!(ok.validate().is_ok());
     assert!(HydroOptions { courant: 1.0, ..ok }.validate().is_ok());
     // Internal energies: negative or non-finite.
-    let (sys, _) = uniform_system(SchemeKind::Standard, ok, 16);
+    let (sys, _) = uniform_system::<2>(SchemeKind::Standard, ok, 16);
     let v = vec![0.0; 32];
     for u in [-1.0, f64::NAN, f64::INFINITY] {
         let mut us = vec![1.0; 16];
@@ -456,7 +475,7 @@ fn the_point_mass_pulls_inwards_with_its_potential_gradient() {
 fn the_uniform_system_rates_vanish_with_system_trait() {
     // The System view: at a uniform state at rest every rate but dx/dt = 0 is zero.
     let n = 100;
-    let (mut sys, x) = uniform_system(SchemeKind::Standard, HydroOptions::default(), n);
+    let (mut sys, x) = uniform_system::<2>(SchemeKind::Standard, HydroOptions::default(), n);
     let block = sys.initial_block(&vec![0.0; 2 * n], &vec![1.5; n]).unwrap();
     let (mut dx, mut dv) = (vec![1.0; 2 * n], vec![1.0; block.len()]);
     sys.rates(0.0, &x, &block, &mut dx, &mut dv).unwrap();

@@ -1,16 +1,14 @@
 //! The hydrodynamic problems end to end: the Sod tube against the exact Riemann solution, the
-//! Gresho vortex's convergence, a 3D uniform state, and the `sod` / `gresho` subcommands'
+//! Gresho vortex's convergence, every integrator with forces, and the `sod` / `gresho` subcommands'
 //! files (summary, snapshots that read back bit-exact, VTK that reads back, bad flags refused).
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
-use lmc_sph::hydro::{EquationOfState, Hydro, HydroOptions};
-use lmc_sph::integrate::{Integrator, IntegratorKind};
+use lmc_sph::integrate::IntegratorKind;
 use lmc_sph::io::read_vtu;
 use lmc_sph::io::snapshot::read_snapshot;
 use lmc_sph::prelude::*;
-use lmc_sph::problems::{arrange, unit_box_particles, Arrangement};
 use lmc_sph::run::gresho::{run_gresho, GreshoOptions};
 use lmc_sph::run::hydro::HydroRunOptions;
 use lmc_sph::run::sod::{run_sod, SodOptions};
@@ -105,61 +103,6 @@ fn gresho_converges_from_32_squared_to_128_squared() {
     }
     for (s, pts) in by_scheme {
         assert!(pts[2].1 < pts[1].1 && pts[1].1 < pts[0].1, "{s}: {pts:?}");
-    }
-}
-
-/// Must-show 2 in 3D: a uniform state in uniform motion on a periodic lattice stays as it is
-/// (forces cancel by the lattice's symmetry) and the solve stops at its warm start xdot = v.
-#[test]
-fn a_uniform_state_stays_uniform_in_3d() {
-    let n = 512; // 8^3
-    let pos = arrange::<3>(Arrangement::Lattice, n, 1).unwrap();
-    // h = 1.2 spacings: the cut-off 3.6 spacings is no lattice distance (see hydro::).
-    let p = unit_box_particles(pos, 1.2).unwrap();
-    let kernel = Kernel::new(KernelKind::Gaussian, 3).unwrap();
-    let x0: Vec<f64> = p.positions().iter().flatten().copied().collect();
-    let v0 = [0.2, -0.1, 0.3];
-    for kind in SchemeKind::ALL {
-        let mut sys = Hydro::<3>::new(
-            kind,
-            VelocitySolverOptions::default(),
-            HydroOptions::default(),
-            Domain::periodic_unit(),
-            kernel,
-            p.masses().to_vec(),
-            p.h().to_vec(),
-            Par::Rayon,
-        )
-        .unwrap();
-        let v: Vec<f64> = (0..n).flat_map(|_| v0).collect();
-        let mut block = sys.initial_block(&v, &vec![1.5; n]).unwrap();
-        sys.scheme_mut().set_particle_velocity(&v).unwrap();
-        let mut x = x0.clone();
-        let mut integ = Integrator::new(IntegratorKind::SspRk3, x.len(), block.len());
-        let (dt, steps) = (0.002, 5);
-        for s in 0..steps {
-            integ
-                .step(&mut sys, s as f64 * dt, dt, &mut x, &mut block)
-                .unwrap();
-        }
-        let t = dt * steps as f64;
-        for i in 0..n {
-            for k in 0..3 {
-                assert!((block[3 * i + k] - v0[k]).abs() < 1e-12, "{kind} v");
-                let want = (x0[3 * i + k] + v0[k] * t).rem_euclid(1.0);
-                let d = (x[3 * i + k] - want).abs();
-                assert!(d.min(1.0 - d) < 1e-12, "{kind} x");
-            }
-            assert!((block[3 * n + i] - 1.5).abs() < 1e-12, "{kind} u");
-        }
-        for r in sys.records() {
-            assert!(r.iterations <= 1, "{kind}: {} iterations", r.iterations);
-            assert!(r.true_residual_inf <= 1e-12, "{kind}");
-        }
-        assert!(matches!(
-            sys.options().eos,
-            EquationOfState::IdealGas { .. }
-        ));
     }
 }
 
