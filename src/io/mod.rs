@@ -37,6 +37,16 @@ pub fn create_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
 }
 
+/// Creates `out/snapshots` and checks that `out` takes a file, so that a run fails on an
+/// unwritable directory before any work rather than after it.
+pub fn prepare_output(out: &Path) -> Result<()> {
+    create_dir(&out.join("snapshots"))?;
+    let probe = out.join(".write-test");
+    std::fs::write(&probe, b"").map_err(|e| Error::io(&probe, e))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
 /// Writes a serialisable value as pretty JSON.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     let text = serde_json::to_string_pretty(value).map_err(|e| Error::Parse {

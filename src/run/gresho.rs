@@ -10,7 +10,6 @@ use super::hydro::{
 };
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
-use crate::hydro::EquationOfState;
 use crate::io::{plot_panels, PanelsOptions, XyPanel, XySeries, XyStyle};
 use crate::par::Par;
 use crate::problems::{
@@ -142,12 +141,7 @@ pub fn run_gresho(
     par: Par,
     progress: &mut dyn FnMut(HydroProgress),
 ) -> Result<GreshoResult> {
-    let EquationOfState::IdealGas { gamma } = opts.run.hydro.eos else {
-        return Err(Error::invalid(
-            "equation of state",
-            "the vortex needs an ideal gas",
-        ));
-    };
+    let gamma = opts.run.ideal_gamma("the vortex")?;
     if opts.n < 16 {
         return Err(Error::invalid("n", format!("{} (at least 16)", opts.n)));
     }

@@ -15,7 +15,7 @@ use crate::integrate::{Integrator, IntegratorKind};
 use crate::io::snapshot::{
     write_snapshot, BoxMeta, HydroColumns, KernelMeta, Snapshot, SnapshotMeta,
 };
-use crate::io::{create_dir, write_json};
+use crate::io::write_json;
 use crate::kernel::{Kernel, KernelKind};
 use crate::par::Par;
 use crate::scheme::SchemeKind;
@@ -81,6 +81,18 @@ pub fn hydro_solver(mut solver: VelocitySolverOptions) -> VelocitySolverOptions 
 }
 
 impl HydroRunOptions {
+    /// The adiabatic index of the ideal gas `problem` needs (an error for another equation of
+    /// state).
+    pub fn ideal_gamma(&self, problem: &str) -> Result<f64> {
+        match self.hydro.eos {
+            crate::hydro::EquationOfState::IdealGas { gamma } => Ok(gamma),
+            _ => Err(Error::invalid(
+                "equation of state",
+                format!("{problem} needs an ideal gas"),
+            )),
+        }
+    }
+
     /// Checks every option before any work is done (and that `out` is writable).
     pub fn validate(&self) -> Result<()> {
         if self.schemes.is_empty() {
@@ -93,10 +105,7 @@ impl HydroRunOptions {
         self.hydro.validate()?;
         VelocitySolver::new(self.solver, Par::Seq)?;
         if let Some(out) = &self.out {
-            create_dir(&out.join("snapshots"))?;
-            let probe = out.join(".write-test");
-            std::fs::write(&probe, b"").map_err(|e| Error::io(&probe, e))?;
-            let _ = std::fs::remove_file(&probe);
+            crate::io::prepare_output(out)?;
         }
         Ok(())
     }

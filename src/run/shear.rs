@@ -18,7 +18,7 @@ use crate::io::snapshot::{
     read_snapshot, write_snapshot, BoxMeta, KernelMeta, Snapshot, SnapshotMeta,
 };
 use crate::io::{
-    create_dir, plot_density_error, plot_fig1, write_json, DensityErrorOptions, DensityErrorSeries,
+    plot_density_error, plot_fig1, write_json, DensityErrorOptions, DensityErrorSeries,
     Fig1Options, PanelData,
 };
 use crate::kernel::{Kernel, KernelKind};
@@ -166,10 +166,7 @@ impl ShearOptions {
         }
         VelocitySolver::new(self.solver, Par::Seq)?;
         if let Some(out) = &self.out {
-            create_dir(&out.join("snapshots"))?;
-            let probe = out.join(".write-test");
-            std::fs::write(&probe, b"").map_err(|e| Error::io(&probe, e))?;
-            let _ = std::fs::remove_file(&probe);
+            crate::io::prepare_output(out)?;
         }
         Ok(())
     }

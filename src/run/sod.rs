@@ -7,7 +7,7 @@ use super::hydro::{
     plot_conservation, run_hydro, write_summary, HydroProblem, HydroProgress, HydroRun,
     HydroRunOptions,
 };
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::hydro::riemann::{RiemannSolution, State1d};
 use crate::hydro::EquationOfState;
 use crate::io::{plot_panels, PanelsOptions, XyPanel, XySeries, XyStyle};
@@ -134,12 +134,7 @@ pub fn run_sod<const D: usize>(
     par: Par,
     progress: &mut dyn FnMut(HydroProgress),
 ) -> Result<SodResult> {
-    let EquationOfState::IdealGas { gamma } = opts.run.hydro.eos else {
-        return Err(Error::invalid(
-            "equation of state",
-            "the shock tube needs an ideal gas",
-        ));
-    };
+    let gamma = opts.run.ideal_gamma("the shock tube")?;
     opts.run.validate()?;
     let init = sod::<D>(&SodSetup {
         nx: opts.nx,
