@@ -21,6 +21,15 @@ fn lmc(args: &[&str]) -> Output {
         .expect("the binary runs")
 }
 
+/// Runs the subcommand `args` (whose `--out` is their last value), which must succeed, and
+/// returns the summary it wrote.
+fn run_ok(args: &[&str]) -> Value {
+    let o = lmc(args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = PathBuf::from(args.last().expect("--out DIR last"));
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("cli-hydro-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -111,7 +120,7 @@ fn gresho_converges_from_32_squared_to_128_squared() {
 #[test]
 fn sod_writes_its_summary_snapshots_and_vtk() {
     let out = scratch("sod");
-    let o = lmc(&[
+    let summary = run_ok(&[
         "sod",
         "--nx",
         "40",
@@ -124,9 +133,6 @@ fn sod_writes_its_summary_snapshots_and_vtk() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let runs = summary["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
     for (run, scheme) in runs.iter().zip(["standard", "mass-conserving"]) {
@@ -169,7 +175,7 @@ fn sod_writes_its_summary_snapshots_and_vtk() {
 #[test]
 fn gresho_writes_its_summary() {
     let out = scratch("gresho");
-    let o = lmc(&[
+    let summary = run_ok(&[
         "gresho",
         "--n",
         "256",
@@ -179,9 +185,6 @@ fn gresho_writes_its_summary() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     for run in summary["runs"].as_array().unwrap() {
         assert_eq!(run["n"], 256);
         let l1 = run["l1_vphi"].as_f64().unwrap();
