@@ -51,8 +51,8 @@ pub fn field_gradient<const D: usize, const W: usize>(
     let domain = config.domain();
     let list = config.neighbours();
     for_each_row(config.par(), grad, W * D, |i, g| {
-        let mut num = [[0.0; D]; W];
-        let mut mom = [[0.0; D]; D];
+        let mut num = Differences::<D, W>::default();
+        let mut mom = Moments::<D>::default();
         for &j in list.row(i) {
             let j = j as usize;
             if j == i {
@@ -66,31 +66,89 @@ pub fn field_gradient<const D: usize, const W: usize>(
                 let (a, b) = (kernel.gradient(&dx, h[i]), kernel.gradient(&dx, h[j]));
                 std::array::from_fn(|k| 0.5 * (a[k] + b[k]))
             };
-            for l in 0..W {
-                let df = f[j * W + l] - f[i * W + l];
-                for k in 0..D {
-                    num[l][k] += m[j] * df * gw[k];
-                }
-            }
-            for l in 0..D {
-                for k in 0..D {
-                    // (x_j - x_i)_l = -dx_l.
-                    mom[l][k] -= m[j] * dx[l] * gw[k];
-                }
+            num.add(m[j], |l| f[j * W + l] - f[i * W + l], &gw);
+            mom.add(m[j], &dx, &gw);
+        }
+        num.finish(&mom.normaliser(kind), g);
+    });
+}
+
+/// One particle's moment matrix L_i = -sum_j m_j (x_j - x_i) (x) grad_i W_ij, summed pair by
+/// pair (the loops that estimate gradients share it, so they agree bit for bit).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Moments<const D: usize>([[f64; D]; D]);
+
+impl<const D: usize> Default for Moments<D> {
+    fn default() -> Self {
+        Moments([[0.0; D]; D])
+    }
+}
+
+impl<const D: usize> Moments<D> {
+    /// Adds the pair (i, j): `dx` = x_i - x_j, `gw` = grad_i W_ij.
+    #[inline]
+    pub(crate) fn add(&mut self, mj: f64, dx: &[f64; D], gw: &[f64; D]) {
+        for l in 0..D {
+            for k in 0..D {
+                // (x_j - x_i)_l = -dx_l.
+                self.0[l][k] -= mj * dx[l] * gw[k];
             }
         }
-        // For a linear field f = B x, f_j - f_i = -B dx, so num = B mom: B = num mom^-1.
+    }
+
+    /// What the sums of differences are multiplied by.
+    pub(crate) fn normaliser(&self, kind: GradientKind) -> Normaliser<D> {
         match kind {
             GradientKind::Normalised => {
-                let tr: f64 = (0..D).map(|k| mom[k][k]).sum::<f64>() / D as f64;
+                Normaliser::Trace((0..D).map(|k| self.0[k][k]).sum::<f64>() / D as f64)
+            }
+            GradientKind::Corrected => Normaliser::Inverse(invert(&self.0)),
+        }
+    }
+}
+
+/// The normalisation of [`GradientKind`]: the trace of L_i over D, or the inverse of L_i.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Normaliser<const D: usize> {
+    Trace(f64),
+    Inverse([[f64; D]; D]),
+}
+
+/// One particle's sums sum_j m_j (f_j - f_i) (x) grad_i W_ij of a field of `W` components.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Differences<const D: usize, const W: usize>([[f64; D]; W]);
+
+impl<const D: usize, const W: usize> Default for Differences<D, W> {
+    fn default() -> Self {
+        Differences([[0.0; D]; W])
+    }
+}
+
+impl<const D: usize, const W: usize> Differences<D, W> {
+    /// Adds the pair (i, j): `df(l)` = f_j,l - f_i,l, `gw` = grad_i W_ij.
+    #[inline]
+    pub(crate) fn add(&mut self, mj: f64, df: impl Fn(usize) -> f64, gw: &[f64; D]) {
+        for l in 0..W {
+            let d = df(l);
+            for k in 0..D {
+                self.0[l][k] += mj * d * gw[k];
+            }
+        }
+    }
+
+    /// The gradient `g[l * D + k]` = d f_l / d x_k. For a linear field f = B x, f_j - f_i =
+    /// -B dx, so the sums are B L_i: B = sums L_i^-1.
+    pub(crate) fn finish(&self, norm: &Normaliser<D>, g: &mut [f64]) {
+        let num = &self.0;
+        match norm {
+            Normaliser::Trace(tr) => {
                 for l in 0..W {
                     for k in 0..D {
                         g[l * D + k] = num[l][k] / tr;
                     }
                 }
             }
-            GradientKind::Corrected => {
-                let inv = invert(&mom);
+            Normaliser::Inverse(inv) => {
                 for l in 0..W {
                     for k in 0..D {
                         g[l * D + k] = (0..D).map(|a| num[l][a] * inv[a][k]).sum();
@@ -98,7 +156,7 @@ pub fn field_gradient<const D: usize, const W: usize>(
                 }
             }
         }
-    });
+    }
 }
 
 /// Inverse of a small matrix by Gauss-Jordan with partial pivoting; a singular matrix (an

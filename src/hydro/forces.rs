@@ -6,6 +6,7 @@
 use super::pair::{momentum_energy, PairTerms, Side};
 use crate::configuration::Configuration;
 use crate::geometry::Domain;
+use crate::gradient::{Differences, GradientKind, Moments};
 use crate::kernel::Kernel;
 use crate::neighbours::interacts;
 use crate::par::for_each_row;
@@ -98,6 +99,61 @@ pub fn hydro_forces<const D: usize>(
             let t = momentum_energy(&si, &fields.side::<D>(j, m[j]), &dx, r, &gw, beta);
             accumulate(row, &t);
         }
+    });
+}
+
+/// The width of a row of [`hydro_forces_with_gradients`]: the [`row_width`] entries, then
+/// (grad v)_i (D x D, `d v_l / d x_k` at `l * D + k`), then (grad u)_i (D).
+pub const fn gradient_row_width(d: usize) -> usize {
+    row_width(d) + d * d + d
+}
+
+/// [`hydro_forces`] with the gradients of v and of `u` (the estimate `kind` of
+/// [`crate::gradient::field_gradient`]) summed on the same pairs in the same pass: `out` is N
+/// rows of [`gradient_row_width`]`(D)` entries, each the same bits as the two separate loops.
+pub fn hydro_forces_with_gradients<const D: usize>(
+    config: &Configuration<D>,
+    fields: &HydroFields<'_>,
+    u: &[f64],
+    kind: GradientKind,
+    beta: f64,
+    out: &mut [f64],
+) {
+    let pos = config.particles().positions();
+    let m = config.particles().masses();
+    let h = config.particles().h();
+    let kernel = config.kernel();
+    let domain = config.domain();
+    let list = config.neighbours();
+    let v = fields.v;
+    for_each_row(config.par(), out, gradient_row_width(D), |i, row| {
+        let (forces, grads) = row.split_at_mut(row_width(D));
+        forces.fill(0.0);
+        forces[D + 1] = 2.0 * fields.c[i];
+        let si = fields.side::<D>(i, m[i]);
+        let (mut gv, mut gu) = (
+            Differences::<D, D>::default(),
+            Differences::<D, 1>::default(),
+        );
+        let mut mom = Moments::<D>::default();
+        for &j in list.row(i) {
+            let j = j as usize;
+            if j == i {
+                continue;
+            }
+            let dx = domain.min_image(&pos[i], &pos[j]);
+            let r = dx.iter().map(|a| a * a).sum::<f64>().sqrt();
+            let gw = pair_gradient(kernel, &dx, h[i], h[j]);
+            let t = momentum_energy(&si, &fields.side::<D>(j, m[j]), &dx, r, &gw, beta);
+            accumulate(forces, &t);
+            gv.add(m[j], |l| v[j * D + l] - v[i * D + l], &gw);
+            gu.add(m[j], |_| u[j] - u[i], &gw);
+            mom.add(m[j], &dx, &gw);
+        }
+        let norm = mom.normaliser(kind);
+        let (grad_v, grad_u) = grads.split_at_mut(D * D);
+        gv.finish(&norm, grad_v);
+        gu.finish(&norm, grad_u);
     });
 }
 

@@ -29,7 +29,7 @@ pub mod viscosity;
 
 pub use conservation::{Drifts, Totals};
 pub use eos::EquationOfState;
-pub use forces::{hydro_forces, hydro_forces_reference, HydroFields};
+pub use forces::{hydro_forces, hydro_forces_reference, hydro_forces_with_gradients, HydroFields};
 pub use gravity::PointMass;
 pub use pair::{momentum_energy, PairTerms, Side};
 pub use state::Layout;

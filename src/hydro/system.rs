@@ -11,7 +11,9 @@ use serde::Serialize;
 
 use super::conservation::Totals;
 use super::eos::EquationOfState;
-use super::forces::{hydro_forces, row_width, HydroFields};
+use super::forces::{
+    gradient_row_width, hydro_forces, hydro_forces_with_gradients, row_width, HydroFields,
+};
 use super::gravity::PointMass;
 use super::state::Layout;
 use super::timestep::hydro_dt;
@@ -100,7 +102,7 @@ pub struct Evaluated {
     /// max_i |a_i|.
     pub acc_max: f64,
     /// ||v - A xdot||_inf / ||v||_inf by a fresh application of A, when asked for (0 for the
-    /// standard scheme).
+    /// standard scheme); every column against the largest when the solver's `joint` is set.
     pub true_residual_inf: f64,
 }
 
@@ -320,7 +322,8 @@ impl<const D: usize> Hydro<D> {
                     D,
                     &mut Vec::new(),
                 )?
-                .inf;
+                .pick(self.scheme.options().solver.krylov.joint)
+                .1;
             }
         }
         debug_assert_eq!(self.eval.rho.len(), n);
@@ -352,8 +355,11 @@ impl<const D: usize> Hydro<D> {
             self.eval.p[i] = opts.eos.pressure(rho[i], u[i]);
             self.eval.c[i] = opts.eos.sound_speed(rho[i], u[i]);
         }
+        // The mass-conserving scheme's gradients of v and u come from the force loop's pass,
+        // unless the Balsara factor needs grad v before it.
+        let fused = mc && !visc.uses_balsara();
         let need_grad = mc || visc.uses_balsara() || visc.evolves();
-        if need_grad {
+        if need_grad && !fused {
             field_gradient::<D, D>(config, v, opts.gradient, &mut self.grad_v);
         }
         // The pair coefficient: alpha (constant or evolved) and the Balsara factor.
@@ -378,8 +384,30 @@ impl<const D: usize> Hydro<D> {
             alpha: &self.alpha,
             balsara: &self.limiter,
         };
-        hydro_forces(config, &fields, visc.beta, &mut self.rows);
-        let w = row_width(D);
+        let w = if fused {
+            gradient_row_width(D)
+        } else {
+            row_width(D)
+        };
+        self.rows.resize(n * w, 0.0);
+        if fused {
+            hydro_forces_with_gradients(
+                config,
+                &fields,
+                u,
+                opts.gradient,
+                visc.beta,
+                &mut self.rows,
+            );
+            let (gv, gu) = (D * D, D);
+            for i in 0..n {
+                let g = &self.rows[i * w + row_width(D)..(i + 1) * w];
+                self.grad_v[i * gv..(i + 1) * gv].copy_from_slice(&g[..gv]);
+                self.grad_u[i * gu..(i + 1) * gu].copy_from_slice(&g[gv..]);
+            }
+        } else {
+            hydro_forces(config, &fields, visc.beta, &mut self.rows);
+        }
         let pos = config.particles().positions();
         let (dv, du, dalpha) = layout.split_mut(dvdt);
         let mut acc_max = 0.0f64;
@@ -445,7 +473,7 @@ impl<const D: usize> Hydro<D> {
         // The mass-conserving scheme's advection terms.
         let xdot = self.scheme.particle_velocity();
         let mut vsig_max = 0.0f64;
-        if mc && opts.eos.evolves_energy() {
+        if mc && opts.eos.evolves_energy() && !fused {
             field_gradient::<D, 1>(config, u, opts.gradient, &mut self.grad_u);
         }
         for i in 0..n {

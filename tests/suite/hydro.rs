@@ -5,8 +5,9 @@
 use lmc_sph::gradient::{field_gradient, GradientKind};
 use lmc_sph::hydro::viscosity::{balsara, div_curl, pi_ij};
 use lmc_sph::hydro::{
-    hydro_forces, hydro_forces_reference, momentum_energy, EquationOfState, Hydro, HydroFields,
-    HydroOptions, PointMass, Side, ViscosityOptions, ViscositySwitch,
+    hydro_forces, hydro_forces_reference, hydro_forces_with_gradients, momentum_energy,
+    EquationOfState, Hydro, HydroFields, HydroOptions, PointMass, Side, ViscosityOptions,
+    ViscositySwitch,
 };
 use lmc_sph::integrate::{Integrator, IntegratorKind, System};
 use lmc_sph::prelude::*;
@@ -168,6 +169,37 @@ fn the_loops_conserve_momentum_and_energy_and_equal_the_reference() {
             scale += m[i] * (va.abs() + fast[i * 4 + 2].abs());
         }
         assert!(de.abs() <= 1e-13 * scale, "dE/dt {de} of {scale}");
+    }
+}
+
+/// The force loop that also sums the gradients of v and u gives the same bits as the force
+/// loop and the two gradient loops apart, for both estimates and unequal masses and h.
+#[test]
+fn the_fused_loop_equals_forces_and_gradients_apart() {
+    let n = 400;
+    for par in [Par::Seq, Par::Rayon] {
+        let c = disordered(n, par);
+        let f = fields(n, 11);
+        let u: Vec<f64> = random_field(n, 1, 13)
+            .iter()
+            .map(|r| 1.0 + 0.5 * r)
+            .collect();
+        let rho = c.density().to_vec();
+        for kind in GradientKind::ALL {
+            let mut fused = vec![0.0; n * 10];
+            hydro_forces_with_gradients(&c, &f.view(&rho), &u, kind, 3.0, &mut fused);
+            let mut forces = vec![0.0; n * 4];
+            hydro_forces(&c, &f.view(&rho), 3.0, &mut forces);
+            let (mut gv, mut gu) = (vec![0.0; n * 4], vec![0.0; n * 2]);
+            field_gradient::<2, 2>(&c, &f.v, kind, &mut gv);
+            field_gradient::<2, 1>(&c, &u, kind, &mut gu);
+            for i in 0..n {
+                let row = &fused[i * 10..(i + 1) * 10];
+                assert_eq!(row[..4], forces[i * 4..(i + 1) * 4], "{kind} forces {i}");
+                assert_eq!(row[4..8], gv[i * 4..(i + 1) * 4], "{kind} grad v {i}");
+                assert_eq!(row[8..], gu[i * 2..(i + 1) * 2], "{kind} grad u {i}");
+            }
+        }
     }
 }
 

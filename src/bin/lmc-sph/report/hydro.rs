@@ -24,7 +24,13 @@ pub struct HydroStepRow {
     pub solve_s: f64,
     /// Mean CG iterations of its solves.
     pub iterations: f64,
+    /// Whether the solves kept the incomplete Cholesky pattern across solves
+    /// (`PrecondOptions::ic_keep_pattern`).
+    pub kept_pattern: bool,
 }
+
+/// The dropped-entry limit of the kept-pattern variant (a few 1e-3 pays: `ic_keep_pattern`).
+const KEEP_PATTERN_LIMIT: f64 = 5e-3;
 
 /// Times `reps` steps (after one warm-up step) of each scheme at each count; the best step.
 pub fn measure_hydro(
@@ -43,10 +49,19 @@ pub fn measure_hydro(
             .chunks(2)
             .flat_map(|c| [0.3 * (tau * c[1]).sin(), 0.3 * (tau * c[0]).sin()])
             .collect();
-        for kind in SchemeKind::ALL {
+        let variants = [
+            (SchemeKind::Standard, false),
+            (SchemeKind::MassConserving, false),
+            (SchemeKind::MassConserving, true),
+        ];
+        for (kind, kept_pattern) in variants {
+            let mut solver = hydro_solver(VelocitySolverOptions::default());
+            if kept_pattern {
+                solver.precond_options.ic_keep_pattern = Some(KEEP_PATTERN_LIMIT);
+            }
             let mut sys = Hydro::<2>::new(
                 kind,
-                hydro_solver(VelocitySolverOptions::default()),
+                solver,
                 HydroOptions::default(),
                 Domain::periodic_unit(),
                 kernel,
@@ -76,13 +91,18 @@ pub fn measure_hydro(
                     best = (secs, solve, its);
                 }
             }
-            log(&format!("hydro {kind} N = {n}: {:.3} s a step", best.0));
+            let note = if kept_pattern { " (pattern kept)" } else { "" };
+            log(&format!(
+                "hydro {kind}{note} N = {n}: {:.3} s a step",
+                best.0
+            ));
             rows.push(HydroStepRow {
                 n,
                 scheme: kind,
                 step_s: best.0,
                 solve_s: best.1,
                 iterations: best.2,
+                kept_pattern,
             });
         }
     }
@@ -95,21 +115,35 @@ pub fn hydro_markdown(rows: &[HydroStepRow], threads: usize) -> String {
         "## Hydrodynamic step (2D, Gaussian h = spacing, midpoint RK2, {threads} threads)\n\n\
          Perturbed lattice, v = 0.3 (sin 2 pi y, sin 2 pi x), ideal gas u = 1.5, constant alpha = 1; \
          best of the timed steps. Target: mass-conserving <= 2x standard.\n\n\
-         | N | standard s | mass-conserving s | of which solves s | CG it | ratio |\n\
-         |---:|---:|---:|---:|---:|---:|\n"
+         `kept`: the incomplete Cholesky pattern kept from solve to solve and factorised anew on \
+         it while at most {KEEP_PATTERN_LIMIT:e} of the entries fall outside.\n\n\
+         | N | standard s | mass-conserving s | of which solves s | CG it | ratio | kept s | of which solves s | CG it | ratio kept |\n\
+         |---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
     );
     let mut counts: Vec<usize> = rows.iter().map(|r| r.n).collect();
     counts.dedup();
     for n in counts {
-        let find = |k: SchemeKind| rows.iter().find(|r| r.n == n && r.scheme == k);
-        if let (Some(a), Some(b)) = (find(SchemeKind::Standard), find(SchemeKind::MassConserving)) {
+        let find = |k: SchemeKind, kept: bool| {
+            rows.iter()
+                .find(|r| r.n == n && r.scheme == k && r.kept_pattern == kept)
+        };
+        let standard = find(SchemeKind::Standard, false);
+        let (fresh, kept) = (
+            find(SchemeKind::MassConserving, false),
+            find(SchemeKind::MassConserving, true),
+        );
+        if let (Some(a), Some(b), Some(c)) = (standard, fresh, kept) {
             s.push_str(&format!(
-                "| {n} | {:.3} | {:.3} | {:.3} | {:.1} | {:.2} |\n",
+                "| {n} | {:.3} | {:.3} | {:.3} | {:.1} | {:.2} | {:.3} | {:.3} | {:.1} | {:.2} |\n",
                 a.step_s,
                 b.step_s,
                 b.solve_s,
                 b.iterations,
-                b.step_s / a.step_s
+                b.step_s / a.step_s,
+                c.step_s,
+                c.solve_s,
+                c.iterations,
+                c.step_s / a.step_s
             ));
         }
     }
