@@ -1,8 +1,9 @@
 //! Files: Matrix Market export, CSV particle tables, JSON metadata, PNG figures (Fig. 1, density
-//! errors, generic x–y panels), VTK snapshots for ParaView. Floats are written in Rust's shortest
+//! errors, generic x–y panels, particle maps), VTK snapshots for ParaView. Floats are written in Rust's shortest
 //! round-trip form (VTK: binary `Float64`), so every value reads back bit-exact.
 
 mod csv;
+mod maps;
 mod matrix_market;
 mod panels;
 mod plot;
@@ -10,6 +11,7 @@ pub mod snapshot;
 pub mod vtk;
 
 pub use csv::{read_csv, write_csv, CsvTable};
+pub use maps::{plot_maps, MapPanel, MapsOptions};
 pub use matrix_market::{read_matrix_market, write_matrix_market};
 pub use panels::{plot_panels, PanelsOptions, XyPanel, XySeries, XyStyle};
 pub use plot::{

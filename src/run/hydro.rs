@@ -209,6 +209,19 @@ pub fn run_hydro<const D: usize>(
     par: Par,
     progress: &mut dyn FnMut(HydroProgress),
 ) -> Result<Vec<HydroRun>> {
+    run_hydro_observed(problem, opts, par, progress, &mut |_| {})
+}
+
+/// [`run_hydro`], handing `observe` the state as a [`Snapshot`] (the one a snapshot file
+/// holds) at every diagnostic time and every snapshot time, so that a problem's metrics are
+/// computed from the same data in the run as from the files.
+pub fn run_hydro_observed<const D: usize>(
+    problem: &HydroProblem<D>,
+    opts: &HydroRunOptions,
+    par: Par,
+    progress: &mut dyn FnMut(HydroProgress),
+    observe: &mut dyn FnMut(&Snapshot),
+) -> Result<Vec<HydroRun>> {
     opts.validate()?;
     let n = problem.masses.len();
     if n == 0 {
@@ -238,7 +251,7 @@ pub fn run_hydro<const D: usize>(
         let mut block = hydro.initial_block(&problem.v, &problem.u)?;
         hydro.scheme_mut().set_particle_velocity(&problem.v)?;
         let run = time_loop(
-            problem, opts, &mut hydro, kind, &mut x, &mut block, progress, &mut pvd,
+            problem, opts, &mut hydro, kind, &mut x, &mut block, progress, observe, &mut pvd,
         )?;
         runs.push(run);
     }
@@ -259,6 +272,7 @@ fn time_loop<const D: usize>(
     x: &mut [f64],
     block: &mut [f64],
     progress: &mut dyn FnMut(HydroProgress),
+    observe: &mut dyn FnMut(&Snapshot),
     pvd: &mut Vec<(f64, String)>,
 ) -> Result<HydroRun> {
     let start = Instant::now();
@@ -307,10 +321,11 @@ fn time_loop<const D: usize>(
             run.totals.push(hydro.totals(t, x, block, &problem.centre));
             next_diag += opts.diag_every;
         }
-        if is_snap {
-            if let Some(out) = &opts.out {
+        if is_diag || is_snap {
+            let snap = snapshot(opts, hydro, kind, x, block, t, run.steps);
+            observe(&snap);
+            if let (true, Some(out)) = (is_snap, &opts.out) {
                 let stem = hydro_snapshot_stem(kind, t);
-                let snap = snapshot(opts, hydro, kind, x, block, t, run.steps);
                 write_snapshot(&out.join("snapshots").join(format!("{stem}.csv")), &snap)?;
                 if opts.vtk {
                     write_vtk(&out.join("snapshots").join(format!("{stem}.vtu")), &snap)?;

@@ -2,8 +2,7 @@
 //! agree with the library, JSON that parses, solves that meet their tolerance, and bad input
 //! that gets a clear message and a non-zero exit (never a panic).
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use lmc_sph::io::{read_csv, read_matrix_market};
 use lmc_sph::kernel::KernelKind;
@@ -13,12 +12,7 @@ use lmc_sph::problems::{arrange, shear_map, unit_box_particles, Arrangement};
 use lmc_sph::solver::SolverKind;
 use serde_json::Value;
 
-fn lmc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_lmc-sph"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+use crate::common::{lmc, scratch};
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
@@ -26,13 +20,6 @@ fn stdout(o: &Output) -> String {
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// A fresh directory under cargo's per-target scratch space.
-fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("cli-{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
 }
 
 /// The configuration the CLI builds for these flags, built here through the library.

@@ -1,8 +1,35 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
 use lmc_sph::prelude::*;
 use lmc_sph::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
+
+/// Runs the `lmc-sph` binary with `args`.
+pub fn lmc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lmc-sph"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// A fresh directory `cli-<name>` under cargo's per-target scratch space.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("cli-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Runs the subcommand `args` (whose `--out` is their last value), which must succeed, and
+/// returns the summary it wrote.
+pub fn run_ok(args: &[&str]) -> serde_json::Value {
+    let o = lmc(args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = PathBuf::from(args.last().expect("--out DIR last"));
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
 
 /// A configuration in the periodic unit box: `arrangement`, N, kernel, h = factor * spacing,
 /// optionally moved along the exact shear map to time `sheared_to`.

@@ -2,9 +2,6 @@
 //! Gresho vortex's convergence, every integrator with forces, and the `sod` / `gresho` subcommands'
 //! files (summary, snapshots that read back bit-exact, VTK that reads back, bad flags refused).
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
-
 use lmc_sph::integrate::IntegratorKind;
 use lmc_sph::io::read_vtu;
 use lmc_sph::io::snapshot::read_snapshot;
@@ -12,29 +9,8 @@ use lmc_sph::prelude::*;
 use lmc_sph::run::gresho::{run_gresho, GreshoOptions};
 use lmc_sph::run::hydro::HydroRunOptions;
 use lmc_sph::run::sod::{run_sod, SodOptions};
-use serde_json::Value;
 
-fn lmc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_lmc-sph"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-/// Runs the subcommand `args` (whose `--out` is their last value), which must succeed, and
-/// returns the summary it wrote.
-fn run_ok(args: &[&str]) -> Value {
-    let o = lmc(args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let out = PathBuf::from(args.last().expect("--out DIR last"));
-    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("cli-hydro-{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
+use crate::common::{lmc, run_ok, scratch};
 
 /// Must-show 3: each scheme at n_x = 400 within 5 % of the exact solution in every relative
 /// L1 of the window; the mass is a sum of fixed masses, so it drifts by nothing at all. The
@@ -119,7 +95,7 @@ fn gresho_converges_from_32_squared_to_128_squared() {
 /// back bit-exact, and VTK files (with their series) whose arrays equal the snapshot's.
 #[test]
 fn sod_writes_its_summary_snapshots_and_vtk() {
-    let out = scratch("sod");
+    let out = scratch("hydro-sod");
     let summary = run_ok(&[
         "sod",
         "--nx",
@@ -174,7 +150,7 @@ fn sod_writes_its_summary_snapshots_and_vtk() {
 
 #[test]
 fn gresho_writes_its_summary() {
-    let out = scratch("gresho");
+    let out = scratch("hydro-gresho");
     let summary = run_ok(&[
         "gresho",
         "--n",
@@ -211,7 +187,7 @@ fn bad_physics_flags_are_refused() {
         ("--alpha", "-1", "alpha"),
         ("--smooth", "-1", "smooth"),
     ] {
-        let out = scratch("bad");
+        let out = scratch("hydro-bad");
         let o = lmc(&[
             "sod",
             "--nx",

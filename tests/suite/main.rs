@@ -33,5 +33,6 @@ mod operator_identities;
 mod plot;
 mod shear;
 mod shear3d;
+mod shear_tests;
 mod smoke_core;
 mod solvers;

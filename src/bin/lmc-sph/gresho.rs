@@ -29,6 +29,7 @@ pub struct GreshoArgs {
 
 /// Runs `lmc-sph gresho`.
 pub fn run(args: &GreshoArgs) -> std::result::Result<(), Failure> {
+    args.hydro.single_viscosity("gresho")?;
     let opts = GreshoOptions {
         n: args.n,
         seed: args.seed,

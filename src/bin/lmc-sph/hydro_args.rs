@@ -1,4 +1,4 @@
-//! The flags every hydrodynamic subcommand shares (`sod`, `gresho`), flattened into each,
+//! The flags every hydrodynamic subcommand shares (`sod`, `gresho`, `ring`), flattened into each,
 //! and the progress bar of their runs.
 
 use std::io::IsTerminal;
@@ -47,9 +47,10 @@ pub struct HydroArgs {
     /// Adiabatic index of the ideal gas.
     #[arg(long, default_value_t = 5.0 / 3.0, allow_negative_numbers = true)]
     pub gamma: f64,
-    /// Artificial viscosity switch.
-    #[arg(long, default_value = "constant", value_parser = named::<ViscositySwitch>())]
-    pub viscosity: ViscositySwitch,
+    /// Artificial viscosity switch; `ring` takes a comma-separated list and runs each
+    /// [default: constant; ring: balsara,cullen-dehnen].
+    #[arg(long, value_delimiter = ',', value_parser = named::<ViscositySwitch>())]
+    pub viscosity: Vec<ViscositySwitch>,
     /// Viscosity alpha (0 switches it off) [default: the switch's].
     #[arg(long, allow_negative_numbers = true)]
     pub alpha: Option<f64>,
@@ -69,10 +70,7 @@ impl HydroArgs {
     /// writing to `out` unless --out says otherwise.
     pub fn options(&self, defaults: &HydroRunOptions, out: &str) -> HydroRunOptions {
         let t_end = defaults.t_end;
-        let mut viscosity = ViscosityOptions::for_switch(self.viscosity);
-        if let Some(a) = self.alpha {
-            viscosity.alpha = a;
-        }
+        let viscosity = self.viscosities(&[defaults.hydro.viscosity])[0];
         HydroRunOptions {
             schemes: self.scheme.kinds(),
             kernel: self.kernel.unwrap_or(defaults.kernel),
@@ -91,6 +89,36 @@ impl HydroArgs {
             out: Some(self.out.clone().unwrap_or_else(|| PathBuf::from(out))),
             vtk: self.vtk,
         }
+    }
+
+    /// The viscosities asked for (`defaults` without --viscosity), each with --alpha when
+    /// given.
+    pub fn viscosities(&self, defaults: &[ViscosityOptions]) -> Vec<ViscosityOptions> {
+        let mut v: Vec<ViscosityOptions> = if self.viscosity.is_empty() {
+            defaults.to_vec()
+        } else {
+            self.viscosity
+                .iter()
+                .map(|&s| ViscosityOptions::for_switch(s))
+                .collect()
+        };
+        if let Some(a) = self.alpha {
+            for o in &mut v {
+                o.alpha = a;
+            }
+        }
+        v
+    }
+
+    /// Refuses more than one --viscosity for a problem that runs one.
+    pub fn single_viscosity(&self, problem: &str) -> std::result::Result<(), crate::Failure> {
+        if self.viscosity.len() > 1 {
+            return Err(crate::Failure::Input(lmc_sph::error::Error::invalid(
+                "viscosity",
+                format!("{problem} runs one switch (a list is for ring)"),
+            )));
+        }
+        Ok(())
     }
 
     /// A progress bar (hidden with --quiet or when stdout is not a terminal) and the

@@ -11,6 +11,7 @@ mod hydro_args;
 mod operator;
 mod parse;
 mod report;
+mod ring;
 mod shear;
 mod sod;
 mod solve;
@@ -48,6 +49,9 @@ enum Command {
     /// The Gresho–Chan vortex: both schemes against the steady exact solution (L1 of v_phi,
     /// density noise, conservation), optionally the convergence with N.
     Gresho(gresho::GreshoArgs),
+    /// The cold Keplerian ring (Cullen & Dehnen 2010): both schemes and each viscosity switch,
+    /// the orbit at which the ring fails, particle maps and metrics against orbits.
+    Ring(ring::RingArgs),
     /// The performance report: memory-bandwidth triad, every stage of a mass-conserving and a
     /// standard step, one application per operator strategy, 1 and 2 threads, memory per
     /// particle; printed and written as markdown (out/benchmarks.md by default).
@@ -84,6 +88,7 @@ fn main() -> ExitCode {
         Command::Shear(args) => shear::run(&args),
         Command::Sod(args) => sod::run(&args),
         Command::Gresho(args) => gresho::run(&args),
+        Command::Ring(args) => ring::run(&args),
         Command::Bench(args) => bench::run(&args),
     };
     match result {

@@ -29,6 +29,7 @@ pub struct SodArgs {
 
 /// Runs `lmc-sph sod`.
 pub fn run(args: &SodArgs) -> std::result::Result<(), Failure> {
+    args.hydro.single_viscosity("sod")?;
     let opts = SodOptions {
         nx: args.nx,
         ny: args.ny,

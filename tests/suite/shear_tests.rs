@@ -1,0 +1,163 @@
+//! The shear-flow tests of the mass-conserving claim: the Keplerian ring's set-up and metrics
+//! (a pressureless ring orbits as test particles do; the metrics of a run and of its snapshot
+//! files are one function).
+
+use lmc_sph::hydro::{EquationOfState, ViscosityOptions};
+use lmc_sph::io::snapshot::read_snapshot;
+use lmc_sph::io::snapshot::Snapshot;
+use lmc_sph::prelude::*;
+use lmc_sph::problems::{ring_metrics, RingSetup};
+use lmc_sph::run::hydro::{run_hydro_observed, HydroRunOptions};
+use lmc_sph::run::ring::{ring_physics, ring_problem};
+
+use crate::common::{lmc, run_ok, scratch};
+
+/// A small ring: about 300 particles, GM = 1000 at R = 10 (period 2 pi).
+fn small_ring() -> RingSetup {
+    RingSetup {
+        n: 600,
+        width: 1.0,
+        ..Default::default()
+    }
+}
+
+/// The largest relative change of orbital radius and of speed against v_circ over the run,
+/// per scheme, for a pressureless, inviscid ring (test particles in the point mass's field).
+fn pressureless_orbit_errors(scheme: SchemeKind, dt: f64) -> (f64, f64) {
+    orbit_errors(scheme, dt, KernelKind::WendlandC4, 1.5).unwrap()
+}
+
+fn orbit_errors(scheme: SchemeKind, dt: f64, kernel: KernelKind, hf: f64) -> Result<(f64, f64)> {
+    let setup = small_ring();
+    let mut run = HydroRunOptions {
+        schemes: vec![scheme],
+        kernel,
+        h_factor: hf,
+        t_end: setup.period(),
+        dt_max: dt,
+        diag_every: setup.period() / 4.0,
+        ..Default::default()
+    };
+    ring_physics(&setup, &mut run);
+    run.hydro.eos = EquationOfState::Pressureless;
+    run.hydro.viscosity = ViscosityOptions::off();
+    // Steps of dt exactly: the hydrodynamic criteria allow far larger ones here.
+    run.hydro.accel_factor = 1e3;
+    let problem = ring_problem(&setup, run.h_factor)?;
+    let mut first: Option<Snapshot> = None;
+    let (mut dr, mut dv) = (0.0f64, 0.0f64);
+    run_hydro_observed(&problem, &run, Par::Rayon, &mut |_| {}, &mut |s| {
+        let f = first.get_or_insert_with(|| s.clone());
+        for i in 0..s.masses.len() {
+            let r0 = f.positions[2 * i].hypot(f.positions[2 * i + 1]);
+            let r = s.positions[2 * i].hypot(s.positions[2 * i + 1]);
+            let speed = s.v[2 * i].hypot(s.v[2 * i + 1]);
+            dr = dr.max((r - r0).abs() / r0);
+            dv = dv.max((speed - setup.circular_speed(r0)).abs() / setup.circular_speed(r0));
+        }
+    })?;
+    Ok((dr, dv))
+}
+
+/// Must-show 1 (ring): with P = 0 and no viscosity the standard scheme is test particles in
+/// the point mass's field, so every particle keeps its radius and speed to the midpoint rule's
+/// second order: halving dt divides the largest error over one orbit by about 4 (> 3 asserted)
+/// and it stays below the ring test's failure threshold (1e-2). The mass-conserving scheme
+/// moves particles with xdot = A^-1 v, which differs from v where the masses vary (the ring's
+/// Gaussian) and amplifies particle-scale noise by up to 1/lambda_min(A); with the tidal field
+/// that noise grows (docs/shear-tests.md). At h = 0.6 spacings (A near the identity) it stays
+/// below the same threshold, with an error that no longer falls with dt (the spatial one); at
+/// h = 1.5 spacings with Wendland C4 the run blows up within the orbit.
+#[test]
+fn a_pressureless_ring_orbits_as_test_particles() {
+    let coarse = pressureless_orbit_errors(SchemeKind::Standard, 0.02);
+    let fine = pressureless_orbit_errors(SchemeKind::Standard, 0.01);
+    assert!(fine.0 < 1e-2 && fine.1 < 1e-2, "standard {fine:?}");
+    assert!(coarse.0 > 3.0 * fine.0, "radius: {coarse:?} -> {fine:?}");
+    assert!(coarse.1 > 3.0 * fine.1, "speed: {coarse:?} -> {fine:?}");
+    let mc = orbit_errors(SchemeKind::MassConserving, 0.01, KernelKind::Gaussian, 0.6).unwrap();
+    assert!(mc.0 < 1e-2 && mc.1 < 1e-2, "mass-conserving {mc:?}");
+}
+
+/// The metrics in the summary are those of the snapshot files: the start's and the orbit's
+/// snapshots read back through the one function the run uses give the same numbers.
+#[test]
+fn ring_metrics_of_the_snapshot_files_are_the_summarys() {
+    let out = scratch("ring");
+    let summary = run_ok(&[
+        "ring",
+        "--n",
+        "400",
+        "--orbits",
+        "1",
+        "--viscosity",
+        "cullen-dehnen",
+        "--kernel",
+        "gaussian",
+        "--h-factor",
+        "0.6",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let setup = RingSetup {
+        n: 400,
+        ..Default::default()
+    };
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for run in runs {
+        let scheme = run["scheme"].as_str().unwrap();
+        assert_eq!(run["viscosity"], "cullen-dehnen");
+        let orbits = run["orbits"].as_array().unwrap();
+        assert_eq!(orbits.len(), 2, "{scheme}: orbits 0 and 1");
+        let dir = out.join("cullen-dehnen").join("snapshots");
+        let t1 = orbits[1]["t"].as_f64().unwrap();
+        let read = |t: f64| read_snapshot(&dir.join(format!("{scheme}_t{t:.3}.csv"))).unwrap();
+        let m = ring_metrics(&setup, &read(0.0), &read(t1)).unwrap();
+        for (key, value) in [
+            ("l1_vphi_rel", m.l1_vphi_rel),
+            ("mass_outside", m.mass_outside),
+            ("accreted", m.accreted),
+        ] {
+            let want = orbits[1][key].as_f64().unwrap();
+            assert!(
+                (value - want).abs() <= 1e-15 * want.abs(),
+                "{scheme} {key}: {value} vs {want}"
+            );
+        }
+        // One orbit run: 1 whether it failed there or not (orbit 0 is the exact start).
+        assert_eq!(run["survived_orbits"].as_u64(), Some(1), "{scheme}");
+    }
+    for f in [
+        "summary.json",
+        "ring.png",
+        "ring_metrics.png",
+        "conservation.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+}
+
+/// Bad ring input is refused before any work: a width reaching the centre, no orbits, --t-end.
+#[test]
+fn bad_ring_input_is_refused() {
+    let wide = RingSetup {
+        width: 4.0,
+        ..Default::default()
+    };
+    assert!(wide.initial_state().is_err());
+    for args in [
+        &["ring", "--orbits", "0"][..],
+        &["ring", "--t-end", "1"],
+        &["sod", "--viscosity", "balsara,cullen-dehnen"],
+    ] {
+        let o = lmc(args);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}
