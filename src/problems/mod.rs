@@ -1,10 +1,11 @@
 //! Initial conditions: particle arrangements, glasses, the Cartesian shear flow, a random
-//! velocity field, the Sod shock tube, the Gresho–Chan vortex and the Keplerian ring.
+//! velocity field, the Sod shock tube, the Gresho–Chan vortex, the Keplerian ring and Kelvin–Helmholtz.
 
 mod arrangement;
 mod fields;
 mod glass;
 mod gresho;
+mod kh;
 mod ring;
 mod shear;
 mod sod;
@@ -13,6 +14,7 @@ pub use arrangement::{arrange, lattice_dims, Arrangement};
 pub use fields::random_field;
 pub use glass::{glass, glass_quality, GlassOptions, GlassQuality, GlassStart};
 pub use gresho::{gresho_polar, gresho_pressure, gresho_velocity, gresho_vphi, GRESHO_CENTRE};
+pub use kh::{kh_amplitude, kh_profile, KhSetup, KH_PRESSURE, KH_RAMP, KH_RHO, KH_VX};
 pub use ring::{ring_metrics, RingMetrics, RingSetup, RING_ACCRETION_RADIUS, RING_WINDOW};
 pub use shear::{shear_map, shear_velocity, unit_box_particles};
 pub use sod::{sod, InitialState, SodSetup, SOD_LEFT, SOD_RIGHT};

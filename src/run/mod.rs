@@ -2,6 +2,7 @@
 
 pub mod gresho;
 pub mod hydro;
+pub mod kh;
 pub mod ring;
 pub mod shear;
 pub mod sod;

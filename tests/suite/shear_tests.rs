@@ -1,13 +1,14 @@
 //! The shear-flow tests of the mass-conserving claim: the Keplerian ring's set-up and metrics
 //! (a pressureless ring orbits as test particles do; the metrics of a run and of its snapshot
-//! files are one function).
+//! files are one function) and the Kelvin–Helmholtz amplitude.
 
 use lmc_sph::hydro::{EquationOfState, ViscosityOptions};
 use lmc_sph::io::snapshot::read_snapshot;
 use lmc_sph::io::snapshot::Snapshot;
 use lmc_sph::prelude::*;
-use lmc_sph::problems::{ring_metrics, RingSetup};
+use lmc_sph::problems::{ring_metrics, KhSetup, RingSetup};
 use lmc_sph::run::hydro::{run_hydro_observed, HydroRunOptions};
+use lmc_sph::run::kh::{run_kh, KhOptions};
 use lmc_sph::run::ring::{ring_physics, ring_problem};
 
 use crate::common::{lmc, run_ok, scratch};
@@ -159,5 +160,59 @@ fn bad_ring_input_is_refused() {
             "{args:?}: {}",
             String::from_utf8_lossy(&o.stderr)
         );
+    }
+}
+
+/// The KH amplitude: a lattice seeded with v_y = A sin(4 pi x) has M = A to round-off (the
+/// row sums of sin^2 are exact halves); the unperturbed set-up has M = 0 at the start, and
+/// the standard scheme keeps it at round-off, since each lattice row moves as one and the
+/// state stays periodic with the spacing along x. The mass-conserving scheme's rows do not
+/// move as one (xdot = A^-1 v amplifies the solve's and round-off's asymmetry, which the
+/// shear then grows), so it is held to 1 % of the seed amplitude over the same time, a
+/// spurious mode small enough not to disturb the growth measurement; docs/shear-tests.md
+/// has the figures.
+#[test]
+fn the_kh_amplitude_is_the_seed_and_stays_zero_without_one() {
+    let seeded = KhSetup {
+        n_side: 32,
+        ..Default::default()
+    };
+    let short = |setup: KhSetup, t_end: f64| {
+        let opts = KhOptions {
+            setup,
+            run: HydroRunOptions {
+                t_end,
+                diag_every: 0.05,
+                ..KhOptions::default().run
+            },
+        };
+        run_kh(&opts, Par::Rayon, &mut |_| {}).unwrap()
+    };
+    // V_i = m_i / rho_i is the same along a lattice row, so M = A whatever the density.
+    for run in &short(seeded, 0.01).runs {
+        let m = run.amplitude[0].m;
+        assert!(
+            (m - seeded.seed).abs() <= 1e-14,
+            "{}: M = {m}",
+            run.run.scheme
+        );
+    }
+    let r = short(
+        KhSetup {
+            seed: 0.0,
+            ..seeded
+        },
+        0.1,
+    );
+    for run in &r.runs {
+        assert_eq!(run.amplitude.len(), 3, "t = 0, 0.05, 0.1");
+        assert_eq!(run.amplitude[0].m, 0.0);
+        let worst = run.amplitude.iter().map(|a| a.m).fold(0.0, f64::max);
+        match run.run.scheme {
+            SchemeKind::Standard => assert!(worst < 1e-13, "standard M = {worst}"),
+            SchemeKind::MassConserving => {
+                assert!(worst < 1e-2 * seeded.seed, "mass-conserving M = {worst}")
+            }
+        }
     }
 }

@@ -8,6 +8,7 @@ mod bench;
 mod configuration;
 mod gresho;
 mod hydro_args;
+mod kh;
 mod operator;
 mod parse;
 mod report;
@@ -52,6 +53,9 @@ enum Command {
     /// The cold Keplerian ring (Cullen & Dehnen 2010): both schemes and each viscosity switch,
     /// the orbit at which the ring fails, particle maps and metrics against orbits.
     Ring(ring::RingArgs),
+    /// McNally's smooth Kelvin–Helmholtz instability: both schemes, the mode amplitude against
+    /// time and its growth rate, density maps.
+    Kh(kh::KhArgs),
     /// The performance report: memory-bandwidth triad, every stage of a mass-conserving and a
     /// standard step, one application per operator strategy, 1 and 2 threads, memory per
     /// particle; printed and written as markdown (out/benchmarks.md by default).
@@ -89,6 +93,7 @@ fn main() -> ExitCode {
         Command::Sod(args) => sod::run(&args),
         Command::Gresho(args) => gresho::run(&args),
         Command::Ring(args) => ring::run(&args),
+        Command::Kh(args) => kh::run(&args),
         Command::Bench(args) => bench::run(&args),
     };
     match result {
