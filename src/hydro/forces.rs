@@ -78,28 +78,7 @@ pub fn hydro_forces<const D: usize>(
     beta: f64,
     out: &mut [f64],
 ) {
-    let pos = config.particles().positions();
-    let m = config.particles().masses();
-    let h = config.particles().h();
-    let kernel = config.kernel();
-    let domain = config.domain();
-    let list = config.neighbours();
-    for_each_row(config.par(), out, row_width(D), |i, row| {
-        row.fill(0.0);
-        row[D + 1] = 2.0 * fields.c[i];
-        let si = fields.side::<D>(i, m[i]);
-        for &j in list.row(i) {
-            let j = j as usize;
-            if j == i {
-                continue;
-            }
-            let dx = domain.min_image(&pos[i], &pos[j]);
-            let r = dx.iter().map(|a| a * a).sum::<f64>().sqrt();
-            let gw = pair_gradient(kernel, &dx, h[i], h[j]);
-            let t = momentum_energy(&si, &fields.side::<D>(j, m[j]), &dx, r, &gw, beta);
-            accumulate(row, &t);
-        }
-    });
+    force_pass::<D, false>(config, fields, &[], GradientKind::default(), beta, out);
 }
 
 /// The width of a row of [`hydro_forces_with_gradients`]: the [`row_width`] entries, then
@@ -119,6 +98,19 @@ pub fn hydro_forces_with_gradients<const D: usize>(
     beta: f64,
     out: &mut [f64],
 ) {
+    force_pass::<D, true>(config, fields, u, kind, beta, out);
+}
+
+/// The pass over the neighbour lists, with the gradients when `GRAD` (rows of
+/// [`gradient_row_width`], else of [`row_width`]).
+fn force_pass<const D: usize, const GRAD: bool>(
+    config: &Configuration<D>,
+    fields: &HydroFields<'_>,
+    u: &[f64],
+    kind: GradientKind,
+    beta: f64,
+    out: &mut [f64],
+) {
     let pos = config.particles().positions();
     let m = config.particles().masses();
     let h = config.particles().h();
@@ -126,7 +118,12 @@ pub fn hydro_forces_with_gradients<const D: usize>(
     let domain = config.domain();
     let list = config.neighbours();
     let v = fields.v;
-    for_each_row(config.par(), out, gradient_row_width(D), |i, row| {
+    let width = if GRAD {
+        gradient_row_width(D)
+    } else {
+        row_width(D)
+    };
+    for_each_row(config.par(), out, width, |i, row| {
         let (forces, grads) = row.split_at_mut(row_width(D));
         forces.fill(0.0);
         forces[D + 1] = 2.0 * fields.c[i];
@@ -146,14 +143,18 @@ pub fn hydro_forces_with_gradients<const D: usize>(
             let gw = pair_gradient(kernel, &dx, h[i], h[j]);
             let t = momentum_energy(&si, &fields.side::<D>(j, m[j]), &dx, r, &gw, beta);
             accumulate(forces, &t);
-            gv.add(m[j], |l| v[j * D + l] - v[i * D + l], &gw);
-            gu.add(m[j], |_| u[j] - u[i], &gw);
-            mom.add(m[j], &dx, &gw);
+            if GRAD {
+                gv.add(m[j], |l| v[j * D + l] - v[i * D + l], &gw);
+                gu.add(m[j], |_| u[j] - u[i], &gw);
+                mom.add(m[j], &dx, &gw);
+            }
         }
-        let norm = mom.normaliser(kind);
-        let (grad_v, grad_u) = grads.split_at_mut(D * D);
-        gv.finish(&norm, grad_v);
-        gu.finish(&norm, grad_u);
+        if GRAD {
+            let norm = mom.normaliser(kind);
+            let (grad_v, grad_u) = grads.split_at_mut(D * D);
+            gv.finish(&norm, grad_v);
+            gu.finish(&norm, grad_u);
+        }
     });
 }
 

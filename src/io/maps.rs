@@ -6,7 +6,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::plot::{check_size, draw_err, ensure_font, viridis};
+use super::plot::{check_size, draw_colour_bar, draw_err, ensure_font, viridis};
 use crate::error::{check_finite, check_len, Error, Result};
 
 /// One panel of [`plot_maps`].
@@ -161,30 +161,7 @@ pub fn plot_maps(path: &Path, panels: &[MapPanel<'_>], options: &MapsOptions) ->
     } else {
         options.colour_label.clone()
     };
-    let mut bar = ChartBuilder::on(&bar_area)
-        .margin(10)
-        .margin_top(30)
-        .y_label_area_size(font * 4)
-        .build_cartesian_2d(0.0..1.0, lo..hi)
-        .map_err(&err)?;
-    bar.configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .y_desc(label.as_str())
-        .y_labels(8)
-        .y_label_formatter(&|v: &f64| format!("{v:.3}"))
-        .label_style(("sans-serif", font))
-        .axis_desc_style(("sans-serif", font))
-        .draw()
-        .map_err(&err)?;
-    let slices = 256;
-    bar.draw_series((0..slices).map(|k| {
-        let a = lo + (hi - lo) * k as f64 / slices as f64;
-        let b = lo + (hi - lo) * (k + 1) as f64 / slices as f64;
-        let c = viridis((k as f64 + 0.5) / slices as f64);
-        Rectangle::new([(0.0, a), (1.0, b)], c.filled())
-    }))
-    .map_err(&err)?;
+    draw_colour_bar(&bar_area, (lo, hi), &label, font, (40, 10 + font * 2), path)?;
     root.present().map_err(&err)?;
     Ok(())
 }

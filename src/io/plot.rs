@@ -254,10 +254,33 @@ pub fn plot_fig1(
             }))
             .map_err(&err)?;
     }
-    // The colour bar: a column of 256 slices with the value axis beside it.
-    let mut bar = ChartBuilder::on(&areas[2])
-        .margin_top(10 + (h / 26).max(13) + 10)
-        .margin_bottom(10 + font * 3)
+    let margins = (10 + (h / 26).max(13) + 10, 10 + font * 3);
+    draw_colour_bar(
+        &areas[2],
+        (lo, hi),
+        &options.colour_label,
+        font,
+        margins,
+        path,
+    )?;
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
+/// A colour bar on `area`: a column of 256 viridis slices over `range` with the value axis
+/// beside it, labelled `label`; `margins` are its top and bottom margins in pixels.
+pub(super) fn draw_colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    (lo, hi): (f64, f64),
+    label: &str,
+    font: u32,
+    margins: (u32, u32),
+    path: &Path,
+) -> Result<()> {
+    let err = draw_err(path);
+    let mut bar = ChartBuilder::on(area)
+        .margin_top(margins.0)
+        .margin_bottom(margins.1)
         .margin_left(10)
         .margin_right(10)
         .y_label_area_size(font * 4)
@@ -266,7 +289,7 @@ pub fn plot_fig1(
     bar.configure_mesh()
         .disable_mesh()
         .disable_x_axis()
-        .y_desc(options.colour_label.as_str())
+        .y_desc(label)
         .y_labels(8)
         .y_label_formatter(&|v: &f64| format!("{v:.3}"))
         .label_style(("sans-serif", font))
@@ -281,7 +304,6 @@ pub fn plot_fig1(
         Rectangle::new([(0.0, a), (1.0, b)], c.filled())
     }))
     .map_err(&err)?;
-    root.present().map_err(&err)?;
     Ok(())
 }
 
