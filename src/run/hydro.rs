@@ -209,7 +209,7 @@ pub fn run_hydro<const D: usize>(
     par: Par,
     progress: &mut dyn FnMut(HydroProgress),
 ) -> Result<Vec<HydroRun>> {
-    run_hydro_observed(problem, opts, par, progress, &mut |_| {})
+    run_all(problem, opts, par, progress, None)
 }
 
 /// [`run_hydro`], handing `observe` the state as a [`Snapshot`] (the one a snapshot file
@@ -221,6 +221,17 @@ pub fn run_hydro_observed<const D: usize>(
     par: Par,
     progress: &mut dyn FnMut(HydroProgress),
     observe: &mut dyn FnMut(&Snapshot),
+) -> Result<Vec<HydroRun>> {
+    run_all(problem, opts, par, progress, Some(observe))
+}
+
+/// Both entries: a snapshot is built only where it is observed or written.
+fn run_all<const D: usize>(
+    problem: &HydroProblem<D>,
+    opts: &HydroRunOptions,
+    par: Par,
+    progress: &mut dyn FnMut(HydroProgress),
+    mut observe: Option<&mut dyn FnMut(&Snapshot)>,
 ) -> Result<Vec<HydroRun>> {
     opts.validate()?;
     let n = problem.masses.len();
@@ -251,7 +262,15 @@ pub fn run_hydro_observed<const D: usize>(
         let mut block = hydro.initial_block(&problem.v, &problem.u)?;
         hydro.scheme_mut().set_particle_velocity(&problem.v)?;
         let run = time_loop(
-            problem, opts, &mut hydro, kind, &mut x, &mut block, progress, observe, &mut pvd,
+            problem,
+            opts,
+            &mut hydro,
+            kind,
+            &mut x,
+            &mut block,
+            progress,
+            observe.as_deref_mut(),
+            &mut pvd,
         )?;
         runs.push(run);
     }
@@ -272,7 +291,7 @@ fn time_loop<const D: usize>(
     x: &mut [f64],
     block: &mut [f64],
     progress: &mut dyn FnMut(HydroProgress),
-    observe: &mut dyn FnMut(&Snapshot),
+    mut observe: Option<&mut (dyn FnMut(&Snapshot) + '_)>,
     pvd: &mut Vec<(f64, String)>,
 ) -> Result<HydroRun> {
     let start = Instant::now();
@@ -321,10 +340,13 @@ fn time_loop<const D: usize>(
             run.totals.push(hydro.totals(t, x, block, &problem.centre));
             next_diag += opts.diag_every;
         }
-        if is_diag || is_snap {
+        let written = is_snap && opts.out.is_some();
+        if (is_diag || is_snap) && (observe.is_some() || written) {
             let snap = snapshot(opts, hydro, kind, x, block, t, run.steps);
-            observe(&snap);
-            if let (true, Some(out)) = (is_snap, &opts.out) {
+            if let Some(f) = observe.as_deref_mut() {
+                f(&snap);
+            }
+            if let (true, Some(out)) = (written, &opts.out) {
                 let stem = hydro_snapshot_stem(kind, t);
                 write_snapshot(&out.join("snapshots").join(format!("{stem}.csv")), &snap)?;
                 if opts.vtk {
