@@ -1,5 +1,5 @@
 //! Snapshots of a run: a CSV table of the particles (`id,x,y[,z],mass,h,rho,vx,vy[,vz],
-//! xdot_x,xdot_y[,xdot_z]`, and `u,P` for a hydrodynamic run) and a JSON file of metadata
+//! xdot_x,xdot_y[,xdot_z]`, and `u,P[,alpha]` for a hydrodynamic run) and a JSON file of metadata
 //! beside it, both bit-exact, enough to restart a run exactly where it was written.
 
 use std::path::{Path, PathBuf};
@@ -59,6 +59,9 @@ pub struct SnapshotMeta {
     pub tol: f64,
     /// ||v - A xdot||_inf / ||v||_inf by a fresh application of A (0 for the standard scheme).
     pub true_residual_inf: f64,
+    /// The artificial viscosity switch of a hydrodynamic run (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub viscosity: Option<String>,
 }
 
 /// The particles of a snapshot (flat row-major blocks of D entries per particle).
@@ -89,11 +92,14 @@ pub struct HydroColumns {
     pub u: Vec<f64>,
     /// Pressures P.
     pub p: Vec<f64>,
+    /// Viscosity coefficients, when a switch evolves them (the `alpha` column).
+    pub alpha: Option<Vec<f64>>,
 }
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 
-fn header(d: usize, hydro: bool) -> Vec<String> {
+/// The columns: `hydro` adds u and P, `alpha` the viscosity coefficient after them.
+fn header(d: usize, hydro: bool, alpha: bool) -> Vec<String> {
     let mut h = vec!["id".to_string()];
     h.extend(AXES[..d].iter().map(|s| s.to_string()));
     h.extend(["mass", "h", "rho"].map(String::from));
@@ -101,6 +107,9 @@ fn header(d: usize, hydro: bool) -> Vec<String> {
     h.extend(AXES[..d].iter().map(|s| format!("xdot_{s}")));
     if hydro {
         h.extend(["u", "P"].map(String::from));
+    }
+    if hydro && alpha {
+        h.push("alpha".into());
     }
     h
 }
@@ -126,6 +135,9 @@ pub fn write_snapshot(csv: &Path, snap: &Snapshot) -> Result<()> {
     if let Some(hc) = &snap.hydro {
         crate::error::check_len("snapshot internal energies", n, hc.u.len())?;
         crate::error::check_len("snapshot pressures", n, hc.p.len())?;
+        if let Some(a) = &hc.alpha {
+            crate::error::check_len("snapshot viscosity coefficients", n, a.len())?;
+        }
     }
     let rows = (0..n)
         .map(|i| {
@@ -136,6 +148,9 @@ pub fn write_snapshot(csv: &Path, snap: &Snapshot) -> Result<()> {
             r.extend_from_slice(&snap.xdot[i * d..(i + 1) * d]);
             if let Some(hc) = &snap.hydro {
                 r.extend([hc.u[i], hc.p[i]]);
+                if let Some(a) = &hc.alpha {
+                    r.push(a[i]);
+                }
             }
             r
         })
@@ -143,7 +158,11 @@ pub fn write_snapshot(csv: &Path, snap: &Snapshot) -> Result<()> {
     write_csv(
         csv,
         &CsvTable {
-            header: header(d, snap.hydro.is_some()),
+            header: header(
+                d,
+                snap.hydro.is_some(),
+                snap.hydro.as_ref().is_some_and(|h| h.alpha.is_some()),
+            ),
             rows,
         },
     )?;
@@ -166,8 +185,9 @@ pub fn read_snapshot(csv: &Path) -> Result<Snapshot> {
         });
     }
     let table = read_csv(csv)?;
-    let hydro = table.header == header(d, true);
-    if !hydro && table.header != header(d, false) {
+    let alpha = table.header == header(d, true, true);
+    let hydro = alpha || table.header == header(d, true, false);
+    if !hydro && table.header != header(d, false, false) {
         return Err(Error::Parse {
             path: csv.into(),
             reason: format!("unexpected header {:?}", table.header),
@@ -198,6 +218,7 @@ pub fn read_snapshot(csv: &Path) -> Result<Snapshot> {
         hydro: hydro.then(|| HydroColumns {
             u: col(4 + 3 * d),
             p: col(5 + 3 * d),
+            alpha: alpha.then(|| col(6 + 3 * d)),
         }),
         meta,
     })

@@ -158,22 +158,23 @@ pub struct RingMetrics {
     pub accreted: f64,
 }
 
-/// The metrics of `now` against the start `initial` (the same particles, matched by index):
-/// the one function the run and a reader of its snapshot files both use.
-pub fn ring_metrics(setup: &RingSetup, initial: &Snapshot, now: &Snapshot) -> Result<RingMetrics> {
+/// The metrics of the snapshot `now` against the start's positions `initial` (N x 2, the
+/// same particles, matched by index): the one function the run and a reader of its snapshot
+/// files both use.
+pub fn ring_metrics(setup: &RingSetup, initial: &[f64], now: &Snapshot) -> Result<RingMetrics> {
     let n = now.masses.len();
-    if initial.masses.len() != n || now.meta.dimension != 2 || initial.meta.dimension != 2 {
+    if initial.len() != 2 * n || now.meta.dimension != 2 {
         return Err(Error::invalid(
             "ring snapshots",
-            "two 2D snapshots of the same particles",
+            "a 2D snapshot and the start's positions of the same particles",
         ));
     }
-    let radius = |s: &Snapshot, i: usize| s.positions[2 * i].hypot(s.positions[2 * i + 1]);
+    let radius = |p: &[f64], i: usize| p[2 * i].hypot(p[2 * i + 1]);
     let inside = |r: f64| r > RING_WINDOW.0 && r < RING_WINDOW.1;
     let (mut l1, mut counted) = (0.0, 0usize);
     let (mut m_in0, mut m_left, mut m_total, mut m_acc) = (0.0, 0.0, 0.0, 0.0);
     for i in 0..n {
-        let (m, r) = (now.masses[i], radius(now, i));
+        let (m, r) = (now.masses[i], radius(&now.positions, i));
         m_total += m;
         if r < RING_ACCRETION_RADIUS {
             m_acc += m;

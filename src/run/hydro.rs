@@ -1,6 +1,7 @@
-//! The time loop every hydrodynamic problem shares: both schemes from one initial state,
-//! steps of the hydrodynamic time step landing on the diagnostic times, the conserved totals
-//! and density errors at each of them, and snapshots (CSV + JSON, and VTK on request).
+//! The time loop every hydrodynamic problem shares: both schemes from one initial state (or
+//! one scheme from a snapshot, bit-identically to the run that wrote it), steps of the
+//! hydrodynamic time step landing on the diagnostic times, the conserved totals and density
+//! errors at each of them, and snapshots (CSV + JSON, and VTK on request).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -13,11 +14,12 @@ use crate::geometry::Domain;
 use crate::hydro::{Drifts, Hydro, HydroOptions, Totals};
 use crate::integrate::{Integrator, IntegratorKind};
 use crate::io::snapshot::{
-    write_snapshot, BoxMeta, HydroColumns, KernelMeta, Snapshot, SnapshotMeta,
+    read_snapshot, write_snapshot, BoxMeta, HydroColumns, KernelMeta, Snapshot, SnapshotMeta,
 };
 use crate::io::write_json;
 use crate::kernel::{Kernel, KernelKind};
 use crate::par::Par;
+use crate::problems::InitialState;
 use crate::scheme::SchemeKind;
 use crate::velocity::{VelocitySolver, VelocitySolverOptions};
 
@@ -50,6 +52,9 @@ pub struct HydroRunOptions {
     pub out: Option<PathBuf>,
     /// Also write every snapshot as VTK (`.vtu`, with a `.pvd` series).
     pub vtk: bool,
+    /// Continue from this snapshot of the same problem (its scheme only) instead of starting
+    /// at t = 0: the run then ends bit-identical to the one that wrote it.
+    pub restart: Option<PathBuf>,
 }
 
 impl Default for HydroRunOptions {
@@ -68,6 +73,7 @@ impl Default for HydroRunOptions {
             diag_every: 0.05,
             out: None,
             vtk: false,
+            restart: None,
         }
     }
 }
@@ -136,6 +142,99 @@ pub struct HydroProblem<const D: usize> {
     pub snapshot_times: Vec<f64>,
 }
 
+impl<const D: usize> HydroProblem<D> {
+    /// A problem from an initial state, every particle's h `h_factor` spacings, no snapshots
+    /// but the end's and no exact density.
+    pub fn from_initial(
+        name: &'static str,
+        init: InitialState<D>,
+        h_factor: f64,
+        centre: [f64; D],
+    ) -> Self {
+        let n = init.masses.len();
+        HydroProblem {
+            name,
+            domain: init.domain,
+            positions: init.positions,
+            masses: init.masses,
+            h: vec![h_factor * init.spacing; n],
+            v: init.v,
+            u: init.u,
+            centre,
+            density: None,
+            snapshot_times: Vec::new(),
+        }
+    }
+}
+
+/// The state of a run read back from a snapshot, checked against the problem and options.
+struct Restart {
+    scheme: SchemeKind,
+    t: f64,
+    step: usize,
+    positions: Vec<f64>,
+    v: Vec<f64>,
+    u: Vec<f64>,
+    alpha: Option<Vec<f64>>,
+    xdot: Vec<f64>,
+}
+
+impl Restart {
+    /// Reads `path` and checks that it is a snapshot of `problem` run with `opts`' kernel and
+    /// viscosity: dimension, particle count, masses and smoothing lengths (bitwise), the
+    /// hydrodynamic columns, and an alpha column exactly when the switch evolves one.
+    fn read<const D: usize>(
+        path: &std::path::Path,
+        problem: &HydroProblem<D>,
+        opts: &HydroRunOptions,
+    ) -> Result<Self> {
+        let bad = |why: String| Error::invalid("restart", format!("{}: {why}", path.display()));
+        let s = read_snapshot(path)?;
+        if s.meta.dimension != D {
+            return Err(bad(format!("{}-dimensional, not {D}", s.meta.dimension)));
+        }
+        if s.masses != problem.masses || s.h != problem.h {
+            return Err(bad(format!(
+                "not a snapshot of this {} problem (masses or smoothing lengths differ)",
+                problem.name
+            )));
+        }
+        let kernel = Kernel::new(opts.kernel, D)?;
+        if s.meta.kernel.name != kernel.name() {
+            return Err(bad(format!(
+                "written with the {} kernel, not {}",
+                s.meta.kernel.name,
+                kernel.name()
+            )));
+        }
+        let switch = opts.hydro.viscosity.switch.name();
+        if s.meta.viscosity.as_deref().is_some_and(|v| v != switch) {
+            return Err(bad(format!(
+                "written with the {} viscosity, not {switch}",
+                s.meta.viscosity.as_deref().unwrap_or_default()
+            )));
+        }
+        let Some(hc) = s.hydro else {
+            return Err(bad("no hydrodynamic columns (u, P)".into()));
+        };
+        if hc.alpha.is_some() != opts.hydro.viscosity.evolves() {
+            return Err(bad(format!(
+                "an alpha column is needed exactly when the switch evolves alpha ({switch})"
+            )));
+        }
+        Ok(Restart {
+            scheme: s.meta.scheme.parse()?,
+            t: s.meta.time,
+            step: s.meta.step,
+            positions: s.positions,
+            v: s.v,
+            u: hc.u,
+            alpha: hc.alpha,
+            xdot: s.xdot,
+        })
+    }
+}
+
 /// The state at the end of a run.
 #[derive(Clone, Debug)]
 pub struct FinalState {
@@ -170,7 +269,7 @@ pub struct HydroRun {
     /// Largest ||v - A xdot||_inf / ||v||_inf at the diagnostic times, by a fresh
     /// application of A (mass-conserving only).
     pub output_residual_inf: f64,
-    /// Steps taken.
+    /// Steps taken from t = 0 (a restart counts its snapshot's).
     pub steps: usize,
     /// Wall-clock seconds.
     pub seconds: f64,
@@ -242,9 +341,17 @@ fn run_all<const D: usize>(
     check_len("fluid velocities", n * D, problem.v.len())?;
     check_len("internal energies", n, problem.u.len())?;
     let kernel = Kernel::new(opts.kernel, D)?;
+    let restart = match &opts.restart {
+        Some(path) => Some(Restart::read(path, problem, opts)?),
+        None => None,
+    };
+    let schemes = match &restart {
+        Some(r) => vec![r.scheme],
+        None => opts.schemes.clone(),
+    };
     let mut runs = Vec::new();
     let mut pvd = Vec::new();
-    for &kind in &opts.schemes {
+    for kind in schemes {
         let mut solver = opts.solver;
         solver.precond = Some(opts.solver.precond_for(D, n));
         let mut hydro = Hydro::new(
@@ -257,15 +364,32 @@ fn run_all<const D: usize>(
             problem.h.clone(),
             par,
         )?;
-        let mut x = problem.positions.clone();
+        // The start: the initial state at t = 0, xdot's first warm start v; or the snapshot's
+        // state, its xdot the warm start (converged, so the first solve keeps it).
+        let (mut x, mut block, start) = match &restart {
+            None => {
+                let block = hydro.initial_block(&problem.v, &problem.u)?;
+                hydro.scheme_mut().set_particle_velocity(&problem.v)?;
+                (problem.positions.clone(), block, (0.0, 0))
+            }
+            Some(r) => {
+                let mut block = hydro.initial_block(&r.v, &r.u)?;
+                if let Some(a) = &r.alpha {
+                    crate::error::check_finite("viscosity coefficients", a)?;
+                    let (_, _, alpha) = hydro.layout().split_mut(&mut block);
+                    alpha.copy_from_slice(a);
+                }
+                hydro.scheme_mut().set_particle_velocity(&r.xdot)?;
+                (r.positions.clone(), block, (r.t, r.step))
+            }
+        };
         hydro.project(&mut x)?;
-        let mut block = hydro.initial_block(&problem.v, &problem.u)?;
-        hydro.scheme_mut().set_particle_velocity(&problem.v)?;
         let run = time_loop(
             problem,
             opts,
             &mut hydro,
             kind,
+            start,
             &mut x,
             &mut block,
             progress,
@@ -288,6 +412,7 @@ fn time_loop<const D: usize>(
     opts: &HydroRunOptions,
     hydro: &mut Hydro<D>,
     kind: SchemeKind,
+    (t0, step0): (f64, usize),
     x: &mut [f64],
     block: &mut [f64],
     progress: &mut dyn FnMut(HydroProgress),
@@ -304,7 +429,7 @@ fn time_loop<const D: usize>(
         drifts: Drifts::default(),
         solves: SolveSummary::default(),
         output_residual_inf: 0.0,
-        steps: 0,
+        steps: step0,
         seconds: 0.0,
         last: None,
     };
@@ -321,8 +446,10 @@ fn time_loop<const D: usize>(
             problem.masses[i] * v.iter().map(|a| a * a).sum::<f64>().sqrt()
         })
         .sum();
-    let mut t = 0.0;
-    let mut next_diag = 0.0;
+    // Diagnostic k at k * diag_every (not a running sum), so a restart lands on the same bits.
+    let mut t = t0;
+    let mut k_diag = ((t0 - eps) / opts.diag_every).ceil().max(0.0);
+    let mut next_diag = k_diag * opts.diag_every;
     let mut snapshots: Vec<f64> = problem.snapshot_times.clone();
     snapshots.push(opts.t_end);
     loop {
@@ -338,7 +465,8 @@ fn time_loop<const D: usize>(
                 run.times.push(DensityError::of(t, &ev.rho, rho0));
             }
             run.totals.push(hydro.totals(t, x, block, &problem.centre));
-            next_diag += opts.diag_every;
+            k_diag += 1.0;
+            next_diag = k_diag * opts.diag_every;
         }
         let written = is_snap && opts.out.is_some();
         if (is_diag || is_snap) && (observe.is_some() || written) {
@@ -413,6 +541,7 @@ fn snapshot<const D: usize>(
     let layout = hydro.layout();
     let ev = hydro.evaluated();
     let domain = hydro.scheme().domain();
+    let visc = hydro.options().viscosity;
     let kernel = Kernel::new(opts.kernel, D).expect("checked at the start of the run");
     let n = layout.n;
     Snapshot {
@@ -442,6 +571,7 @@ fn snapshot<const D: usize>(
             precond: opts.solver.precond_for(D, n).name().into(),
             tol: opts.solver.krylov.rtol,
             true_residual_inf: ev.true_residual_inf,
+            viscosity: Some(visc.switch.name().into()),
         },
         positions: x.to_vec(),
         masses: hydro.masses().to_vec(),
@@ -452,6 +582,7 @@ fn snapshot<const D: usize>(
         hydro: Some(HydroColumns {
             u: layout.energies(block).to_vec(),
             p: ev.p.clone(),
+            alpha: visc.evolves().then(|| layout.alphas(block).to_vec()),
         }),
     }
 }

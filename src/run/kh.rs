@@ -106,20 +106,12 @@ pub fn growth_rate(amplitude: &[Amplitude], window: (f64, f64)) -> f64 {
 
 /// The set-up as a hydrodynamic problem with `h_factor` spacings of h.
 pub fn kh_problem(setup: &KhSetup, h_factor: f64) -> Result<HydroProblem<2>> {
-    let init = setup.initial_state()?;
-    let n = init.masses.len();
-    Ok(HydroProblem {
-        name: "kh",
-        domain: init.domain,
-        positions: init.positions,
-        masses: init.masses,
-        h: vec![h_factor * init.spacing; n],
-        v: init.v,
-        u: init.u,
-        centre: [0.5; 2],
-        density: None,
-        snapshot_times: Vec::new(),
-    })
+    Ok(HydroProblem::from_initial(
+        "kh",
+        setup.initial_state()?,
+        h_factor,
+        [0.5; 2],
+    ))
 }
 
 /// Runs the instability for every scheme of `opts`, writing `summary.json`, `kh.png`,

@@ -120,27 +120,18 @@ fn map_orbits(orbits: usize) -> Vec<usize> {
 /// What the observer keeps of one scheme's run.
 #[derive(Default)]
 struct Tracker {
-    initial: Option<Snapshot>,
     orbits: Vec<OrbitMetrics>,
     maps: Vec<(usize, Snapshot)>,
 }
 
 /// The ring's initial state as a hydrodynamic problem with `h_factor` spacings of h.
 pub fn ring_problem(setup: &RingSetup, h_factor: f64) -> Result<HydroProblem<2>> {
-    let init = setup.initial_state()?;
-    let n = init.masses.len();
-    Ok(HydroProblem {
-        name: "ring",
-        domain: init.domain,
-        positions: init.positions,
-        masses: init.masses,
-        h: vec![h_factor * init.spacing; n],
-        v: init.v,
-        u: init.u,
-        centre: [0.0; 2],
-        density: None,
-        snapshot_times: Vec::new(),
-    })
+    Ok(HydroProblem::from_initial(
+        "ring",
+        setup.initial_state()?,
+        h_factor,
+        [0.0; 2],
+    ))
 }
 
 /// The ring's physics: isothermal at its sound speed, the point mass at the origin.
@@ -175,7 +166,7 @@ pub fn run_ring(
     let shown = map_orbits(opts.orbits);
     problem.snapshot_times = shown.iter().map(|&k| k as f64 * period).collect();
     let mut runs = Vec::new();
-    for visc in &opts.viscosities {
+    for visc in &restart_viscosities(opts)? {
         visc.validate()?;
         let mut run_opts = opts.run.clone();
         ring_physics(&opts.setup, &mut run_opts);
@@ -187,13 +178,12 @@ pub fn run_ring(
         let mut failure: Option<Error> = None;
         let mut observe = |snap: &Snapshot| {
             let tr = trackers.entry(snap.meta.scheme.clone()).or_default();
-            let initial = tr.initial.get_or_insert_with(|| snap.clone());
             let orbit = (snap.meta.time / period).round() as usize;
             let on_orbit = (snap.meta.time - orbit as f64 * period).abs() <= 1e-6 * period;
             if !on_orbit || tr.orbits.last().is_some_and(|o| o.orbit == orbit) {
                 return;
             }
-            match ring_metrics(&opts.setup, initial, snap) {
+            match ring_metrics(&opts.setup, &problem.positions, snap) {
                 Ok(metrics) => tr.orbits.push(OrbitMetrics {
                     orbit,
                     t: snap.meta.time,
@@ -238,6 +228,29 @@ pub fn run_ring(
         )?;
     }
     Ok(result)
+}
+
+/// The viscosities to run: all of `opts`, or for a restart the one its snapshot was written
+/// with (which must be among them).
+fn restart_viscosities(opts: &RingOptions) -> Result<Vec<ViscosityOptions>> {
+    let Some(path) = &opts.run.restart else {
+        return Ok(opts.viscosities.clone());
+    };
+    let snap = crate::io::snapshot::read_snapshot(path)?;
+    let name = snap.meta.viscosity.unwrap_or_default();
+    opts.viscosities
+        .iter()
+        .find(|v| v.switch.name() == name)
+        .map(|v| vec![*v])
+        .ok_or_else(|| {
+            Error::invalid(
+                "restart",
+                format!(
+                    "{} was written with viscosity '{name}', which is not among those asked for",
+                    path.display()
+                ),
+            )
+        })
 }
 
 /// A run's label: scheme and viscosity.

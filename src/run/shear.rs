@@ -545,6 +545,7 @@ fn output<const D: usize>(
             precond: s.precond_for(D, config.len()).name().into(),
             tol: s.krylov.rtol,
             true_residual_inf: check,
+            viscosity: None,
         },
         positions: config
             .particles()

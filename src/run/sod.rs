@@ -148,20 +148,9 @@ pub fn run_sod<const D: usize>(
         p: s.2,
     };
     let exact = RiemannSolution::new(state(SOD_LEFT), state(SOD_RIGHT), gamma, 1.0)?;
-    let n = init.masses.len();
-    let problem = HydroProblem {
-        name: "sod",
-        domain: init.domain,
-        h: vec![opts.run.h_factor * init.spacing; n],
-        positions: init.positions,
-        masses: init.masses,
-        v: init.v,
-        u: init.u,
-        centre: std::array::from_fn(|k| init.domain.lengths()[k] / 2.0),
-        density: None,
-        snapshot_times: Vec::new(),
-    };
-    init.domain.check_support(
+    let centre = std::array::from_fn(|k| init.domain.lengths()[k] / 2.0);
+    let problem = HydroProblem::from_initial("sod", init, opts.run.h_factor, centre);
+    problem.domain.check_support(
         crate::kernel::Kernel::new(opts.run.kernel, D)?.support_over_h() * problem.h[0],
     )?;
     let runs = run_hydro(&problem, &opts.run, par, progress)?;

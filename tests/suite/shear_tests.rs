@@ -115,7 +115,7 @@ fn ring_metrics_of_the_snapshot_files_are_the_summarys() {
         let dir = out.join("cullen-dehnen").join("snapshots");
         let t1 = orbits[1]["t"].as_f64().unwrap();
         let read = |t: f64| read_snapshot(&dir.join(format!("{scheme}_t{t:.3}.csv"))).unwrap();
-        let m = ring_metrics(&setup, &read(0.0), &read(t1)).unwrap();
+        let m = ring_metrics(&setup, &read(0.0).positions, &read(t1)).unwrap();
         for (key, value) in [
             ("l1_vphi_rel", m.l1_vphi_rel),
             ("mass_outside", m.mass_outside),
@@ -215,4 +215,83 @@ fn the_kh_amplitude_is_the_seed_and_stays_zero_without_one() {
             }
         }
     }
+}
+
+/// A run restarted from its own snapshot ends bit-identical to the uninterrupted one, in both
+/// schemes and with a switch that evolves alpha (the snapshot's alpha column): KH at 16^2
+/// from t = 0.05 to 0.1. The snapshot must match the problem: another problem's is refused.
+#[test]
+fn a_hydro_run_restarted_from_its_snapshot_is_bit_identical() {
+    use lmc_sph::hydro::ViscositySwitch;
+    use lmc_sph::run::hydro::run_hydro;
+    use lmc_sph::run::kh::kh_problem;
+    let setup = KhSetup {
+        n_side: 16,
+        ..Default::default()
+    };
+    let mut problem = kh_problem(&setup, 1.0).unwrap();
+    problem.snapshot_times = vec![0.05];
+    let dir = scratch("hydro-restart");
+    let opts = HydroRunOptions {
+        t_end: 0.1,
+        diag_every: 0.02,
+        out: Some(dir.join("whole")),
+        hydro: lmc_sph::hydro::HydroOptions {
+            viscosity: ViscosityOptions::for_switch(ViscositySwitch::MorrisMonaghan),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let whole = run_hydro(&problem, &opts, Par::Rayon, &mut |_| {}).unwrap();
+    for (i, scheme) in ["standard", "mass-conserving"].iter().enumerate() {
+        let snap = dir.join(format!("whole/snapshots/{scheme}_t0.050.csv"));
+        assert!(read_snapshot(&snap).unwrap().hydro.unwrap().alpha.is_some());
+        let again = HydroRunOptions {
+            out: Some(dir.join(format!("again-{scheme}"))),
+            restart: Some(snap),
+            ..opts.clone()
+        };
+        let resumed = run_hydro(&problem, &again, Par::Rayon, &mut |_| {}).unwrap();
+        assert_eq!(resumed.len(), 1);
+        let (a, b) = (&whole[i], &resumed[0]);
+        assert_eq!(a.scheme, b.scheme);
+        assert_eq!(a.steps, b.steps, "{scheme}");
+        let (fa, fb) = (a.last.as_ref().unwrap(), b.last.as_ref().unwrap());
+        assert_eq!(fa.positions, fb.positions, "{scheme}");
+        assert_eq!(fa.v, fb.v, "{scheme}");
+        assert_eq!(fa.u, fb.u, "{scheme}");
+        assert_eq!(fa.xdot, fb.xdot, "{scheme}");
+        let end = |d: &str| {
+            std::fs::read(dir.join(format!("{d}/snapshots/{scheme}_t0.100.csv"))).unwrap()
+        };
+        assert!(end("whole") == end(&format!("again-{scheme}")), "{scheme}");
+        // The uninterrupted run's totals after the snapshot are the restart's.
+        let tail: Vec<_> = a.totals.iter().filter(|t| t.t >= 0.05 - 1e-12).collect();
+        assert_eq!(tail.len(), b.totals.len(), "{scheme}");
+        for (x, y) in tail.iter().zip(&b.totals) {
+            assert_eq!(x.t, y.t);
+            assert_eq!(x.energy, y.energy, "{scheme} at t = {}", x.t);
+        }
+    }
+    // The wrong problem (other masses), and the wrong switch, are refused before any work.
+    let other = kh_problem(
+        &KhSetup {
+            n_side: 18,
+            ..setup
+        },
+        1.0,
+    )
+    .unwrap();
+    let snap = dir.join("whole/snapshots/standard_t0.050.csv");
+    let wrong = HydroRunOptions {
+        out: None,
+        restart: Some(snap.clone()),
+        ..opts.clone()
+    };
+    let e = run_hydro(&other, &wrong, Par::Rayon, &mut |_| {}).unwrap_err();
+    assert!(e.to_string().contains("not a snapshot of this kh problem"), "{e}");
+    let mut balsara = wrong.clone();
+    balsara.hydro.viscosity = ViscosityOptions::for_switch(ViscositySwitch::Balsara);
+    let e = run_hydro(&problem, &balsara, Par::Rayon, &mut |_| {}).unwrap_err();
+    assert!(e.to_string().contains("viscosity"), "{e}");
 }

@@ -60,6 +60,10 @@ pub struct HydroArgs {
     /// Also write every snapshot as VTK (.vtu, with a .pvd series) for ParaView.
     #[arg(long)]
     pub vtk: bool,
+    /// Continue one scheme from a snapshot CSV of an earlier run of the same problem and
+    /// flags (it ends bit-identical to that run).
+    #[arg(long)]
+    pub restart: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -88,6 +92,7 @@ impl HydroArgs {
             diag_every: self.t_end.unwrap_or(t_end) / 20.0,
             out: Some(self.out.clone().unwrap_or_else(|| PathBuf::from(out))),
             vtk: self.vtk,
+            restart: self.restart.clone(),
         }
     }
 
