@@ -121,6 +121,14 @@ pub enum Error {
         /// The cause (a solver failure carries its statistics).
         source: Box<Error>,
     },
+    /// The hydrodynamic time step fell below the run's floor (a flow that has come apart).
+    #[error("time step {dt:.3e} below the floor {floor:.3e}")]
+    TimeStepCollapse {
+        /// The step the criteria asked for.
+        dt: f64,
+        /// The floor.
+        floor: f64,
+    },
     /// A factorisation (direct solver or preconditioner) failed.
     #[error("factorisation failed: {0}")]
     Factorisation(String),

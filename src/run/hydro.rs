@@ -55,6 +55,13 @@ pub struct HydroRunOptions {
     /// Continue from this snapshot of the same problem (its scheme only) instead of starting
     /// at t = 0: the run then ends bit-identical to the one that wrote it.
     pub restart: Option<PathBuf>,
+    /// A run whose step falls below this fraction of its first step stops, the flow having
+    /// come apart (0: never).
+    pub dt_floor: f64,
+    /// A scheme's run that stops mid-way (a solver failure, the step below `dt_floor`) ends
+    /// there with [`HydroRun::stopped`] set and its diagnostics kept, and the next scheme
+    /// runs; otherwise the whole call fails with [`Error::RunStopped`].
+    pub keep_stopped: bool,
 }
 
 impl Default for HydroRunOptions {
@@ -74,6 +81,8 @@ impl Default for HydroRunOptions {
             out: None,
             vtk: false,
             restart: None,
+            dt_floor: 0.0,
+            keep_stopped: false,
         }
     }
 }
@@ -108,6 +117,12 @@ impl HydroRunOptions {
         check_positive_value("dt", self.dt_max)?;
         check_positive_value("h-factor", self.h_factor)?;
         check_positive_value("diagnostics interval", self.diag_every)?;
+        if !(0.0..1.0).contains(&self.dt_floor) {
+            return Err(Error::invalid(
+                "dt floor",
+                format!("{} must be a fraction in [0, 1)", self.dt_floor),
+            ));
+        }
         self.hydro.validate()?;
         VelocitySolver::new(self.solver, Par::Seq)?;
         if let Some(out) = &self.out {
@@ -273,9 +288,23 @@ pub struct HydroRun {
     pub steps: usize,
     /// Wall-clock seconds.
     pub seconds: f64,
+    /// Where and why the run ended before t_end (with [`HydroRunOptions::keep_stopped`]);
+    /// `None` when it reached the end.
+    pub stopped: Option<Stopped>,
     /// The final state.
     #[serde(skip)]
     pub last: Option<FinalState>,
+}
+
+/// Where a run stopped before its end, and why.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Stopped {
+    /// Time reached.
+    pub t: f64,
+    /// Steps taken.
+    pub step: usize,
+    /// The cause.
+    pub reason: String,
 }
 
 /// Progress of a hydrodynamic run, for progress bars.
@@ -384,18 +413,47 @@ fn run_all<const D: usize>(
             }
         };
         hydro.project(&mut x)?;
-        let run = time_loop(
+        let clock = Instant::now();
+        let mut run = HydroRun {
+            scheme: kind,
+            times: Vec::new(),
+            totals: Vec::new(),
+            drifts: Drifts::default(),
+            solves: SolveSummary::default(),
+            output_residual_inf: 0.0,
+            steps: start.1,
+            seconds: 0.0,
+            stopped: None,
+            last: None,
+        };
+        let outcome = time_loop(
             problem,
             opts,
             &mut hydro,
-            kind,
-            start,
+            &mut run,
+            start.0,
             &mut x,
             &mut block,
             progress,
             observe.as_deref_mut(),
             &mut pvd,
-        )?;
+        );
+        match outcome {
+            Ok(()) => {}
+            Err(Error::RunStopped {
+                t, step, source, ..
+            }) if opts.keep_stopped => {
+                run.stopped = Some(Stopped {
+                    t,
+                    step,
+                    reason: source.to_string(),
+                })
+            }
+            Err(e) => return Err(e),
+        }
+        run.solves = SolveSummary::of(hydro.records());
+        run.drifts = Drifts::of(&run.totals, momentum_scale(problem));
+        run.seconds = clock.elapsed().as_secs_f64();
         runs.push(run);
     }
     if let (Some(out), true) = (&opts.out, opts.vtk) {
@@ -406,33 +464,35 @@ fn run_all<const D: usize>(
 
 use crate::integrate::System;
 
+/// The scale of momentum drifts: sum_i m_i |v_i| at the start.
+fn momentum_scale<const D: usize>(problem: &HydroProblem<D>) -> f64 {
+    (0..problem.masses.len())
+        .map(|i| {
+            let v = &problem.v[i * D..(i + 1) * D];
+            problem.masses[i] * v.iter().map(|a| a * a).sum::<f64>().sqrt()
+        })
+        .sum()
+}
+
+/// Steps `run` from `t0` to the end, filling its diagnostics and final state; a failure
+/// mid-run is [`Error::RunStopped`] with `run` holding what came before.
 #[allow(clippy::too_many_arguments)]
 fn time_loop<const D: usize>(
     problem: &HydroProblem<D>,
     opts: &HydroRunOptions,
     hydro: &mut Hydro<D>,
-    kind: SchemeKind,
-    (t0, step0): (f64, usize),
+    run: &mut HydroRun,
+    t0: f64,
     x: &mut [f64],
     block: &mut [f64],
     progress: &mut dyn FnMut(HydroProgress),
     mut observe: Option<&mut (dyn FnMut(&Snapshot) + '_)>,
     pvd: &mut Vec<(f64, String)>,
-) -> Result<HydroRun> {
+) -> Result<()> {
     let start = Instant::now();
+    let kind = run.scheme;
     let mut integrator = Integrator::new(opts.integrator, x.len(), block.len());
     let layout = hydro.layout();
-    let mut run = HydroRun {
-        scheme: kind,
-        times: Vec::new(),
-        totals: Vec::new(),
-        drifts: Drifts::default(),
-        solves: SolveSummary::default(),
-        output_residual_inf: 0.0,
-        steps: step0,
-        seconds: 0.0,
-        last: None,
-    };
     let stopped = |t: f64, step: usize, e: Error| Error::RunStopped {
         scheme: kind.name().into(),
         t,
@@ -440,14 +500,9 @@ fn time_loop<const D: usize>(
         source: Box::new(e),
     };
     let eps = 1e-9 * opts.dt_max;
-    let momentum_scale: f64 = (0..layout.n)
-        .map(|i| {
-            let v = &problem.v[i * D..(i + 1) * D];
-            problem.masses[i] * v.iter().map(|a| a * a).sum::<f64>().sqrt()
-        })
-        .sum();
     // Diagnostic k at k * diag_every (not a running sum), so a restart lands on the same bits.
     let mut t = t0;
+    let mut first_dt = None;
     let mut k_diag = ((t0 - eps) / opts.diag_every).ceil().max(0.0);
     let mut next_diag = k_diag * opts.diag_every;
     let mut snapshots: Vec<f64> = problem.snapshot_times.clone();
@@ -512,6 +567,11 @@ fn time_loop<const D: usize>(
             }
         }
         let mut dt = hydro.timestep(opts.dt_max);
+        let floor = opts.dt_floor * *first_dt.get_or_insert(dt);
+        if dt < floor {
+            let e = Error::TimeStepCollapse { dt, floor };
+            return Err(stopped(t, run.steps, e));
+        }
         let land = t + dt >= target - eps;
         if land {
             dt = target - t;
@@ -522,10 +582,7 @@ fn time_loop<const D: usize>(
         run.steps += 1;
         t = if land { target } else { t + dt };
     }
-    run.solves = SolveSummary::of(hydro.records());
-    run.drifts = Drifts::of(&run.totals, momentum_scale);
-    run.seconds = start.elapsed().as_secs_f64();
-    Ok(run)
+    Ok(())
 }
 
 /// The prepared state as a snapshot.
@@ -637,7 +694,7 @@ pub fn write_summary<T: Serialize>(opts: &HydroRunOptions, value: &T) -> Result<
 /// `conservation.png`: the change of total linear momentum |P(t) - P(0)|, angular momentum
 /// |L(t) - L(0)| and relative energy |E(t) - E(0)| / |E(0)| against time, one line per run
 /// (log axes: the standard scheme's round-off shows as such). Mass, exact in both schemes,
-/// is in the summary.
+/// is in the summary. Zero and non-finite drifts are left out; with none to draw, no file.
 pub fn plot_conservation(path: &std::path::Path, title: &str, runs: &[&HydroRun]) -> Result<()> {
     use crate::io::{plot_panels, PanelsOptions, XyPanel, XySeries, XyStyle};
     let norm = |a: [f64; 3], b: [f64; 3]| {
@@ -679,14 +736,24 @@ pub fn plot_conservation(path: &std::path::Path, title: &str, runs: &[&HydroRun]
                     };
                     XySeries {
                         label: format!("{} SPH", run.scheme.name()),
-                        points,
+                        // A log axis shows positive, finite drifts; a run stopped at its start,
+                        // or blown up, may have none.
+                        points: points
+                            .into_iter()
+                            .filter(|p: &(f64, f64)| p.1.is_finite() && p.1 > 0.0)
+                            .collect(),
                         style: XyStyle::Line(2),
                         colour: k,
                     }
                 })
+                .filter(|s| !s.points.is_empty())
                 .collect(),
         })
+        .filter(|p| !p.series.is_empty())
         .collect();
+    if panels.is_empty() {
+        return Ok(());
+    }
     plot_panels(
         path,
         &panels,

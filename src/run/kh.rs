@@ -28,13 +28,16 @@ pub struct KhOptions {
 
 impl Default for KhOptions {
     /// 128^2 on a lattice, both schemes, the Gaussian at h = 1 spacing, to t = 2, the
-    /// amplitude every 0.05.
+    /// amplitude every 0.05; a run that stops (its step falling 100-fold, a solve failing)
+    /// is kept with its amplitudes so far.
     fn default() -> Self {
         KhOptions {
             setup: KhSetup::default(),
             run: HydroRunOptions {
                 t_end: 2.0,
                 diag_every: 0.05,
+                dt_floor: crate::run::ring::RING_DT_FLOOR,
+                keep_stopped: true,
                 ..Default::default()
             },
         }

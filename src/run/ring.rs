@@ -35,7 +35,8 @@ pub struct RingOptions {
 
 impl Default for RingOptions {
     /// Cullen & Dehnen's ring to 10 orbits with the Balsara and the Cullen & Dehnen switches;
-    /// the Gaussian at h = 1 spacing.
+    /// the Gaussian at h = 1 spacing; a run whose step falls 100-fold stops there (the ring
+    /// has come apart) and is recorded as failed.
     fn default() -> Self {
         RingOptions {
             setup: RingSetup::default(),
@@ -44,7 +45,11 @@ impl Default for RingOptions {
                 ViscosityOptions::for_switch(ViscositySwitch::Balsara),
                 ViscosityOptions::for_switch(ViscositySwitch::CullenDehnen),
             ],
-            run: HydroRunOptions::default(),
+            run: HydroRunOptions {
+                dt_floor: RING_DT_FLOOR,
+                keep_stopped: true,
+                ..Default::default()
+            },
         }
     }
 }
@@ -73,7 +78,8 @@ pub struct RingRun {
     /// The metrics at every orbit.
     pub orbits: Vec<OrbitMetrics>,
     /// The first orbit at which l1_vphi_rel exceeds 0.01 or mass_outside exceeds 0.05 (the
-    /// number of orbits run when neither does).
+    /// number of orbits run when neither does); for a run that stopped before, the orbit it
+    /// stopped in.
     pub survived_orbits: usize,
     /// The states at the orbits of the maps (not serialised).
     #[serde(skip)]
@@ -93,18 +99,24 @@ pub struct RingResult {
     pub options: RingOptions,
 }
 
+/// The fraction of its first step below which a ring's step means it has come apart (a
+/// ring in good health keeps its step: the Courant step of its sound speed and orbit).
+pub const RING_DT_FLOOR: f64 = 1e-2;
+
 /// The thresholds of `survived_orbits`: l1_vphi_rel and mass_outside.
 pub const RING_FAILURE: (f64, f64) = (0.01, 0.05);
 
-/// The first orbit whose metrics exceed [`RING_FAILURE`], or the last orbit when none does.
-pub fn survived_orbits(orbits: &[OrbitMetrics]) -> usize {
-    orbits
-        .iter()
-        .find(|o| {
-            !(o.metrics.l1_vphi_rel <= RING_FAILURE.0 && o.metrics.mass_outside <= RING_FAILURE.1)
-        })
-        .or(orbits.last())
-        .map_or(0, |o| o.orbit)
+/// The first orbit whose metrics exceed [`RING_FAILURE`]; when none does, the orbit in which
+/// the run stopped (`stopped`, in orbits), or else the last orbit.
+pub fn survived_orbits(orbits: &[OrbitMetrics], stopped: Option<f64>) -> usize {
+    let failed = orbits.iter().find(|o| {
+        !(o.metrics.l1_vphi_rel <= RING_FAILURE.0 && o.metrics.mass_outside <= RING_FAILURE.1)
+    });
+    match (failed, stopped) {
+        (Some(o), _) => o.orbit,
+        (None, Some(at)) => at.ceil() as usize,
+        (None, None) => orbits.last().map_or(0, |o| o.orbit),
+    }
 }
 
 /// The orbits of the maps: 0, 2, 5 and 10 of 10, scaled to the orbits run.
@@ -201,8 +213,9 @@ pub fn run_ring(
         }
         for run in hydro_runs {
             let tr = trackers.remove(run.scheme.name()).unwrap_or_default();
+            let stopped = run.stopped.as_ref().map(|s| s.t / period);
             runs.push(RingRun {
-                survived_orbits: survived_orbits(&tr.orbits),
+                survived_orbits: survived_orbits(&tr.orbits, stopped),
                 viscosity: visc.switch,
                 orbits: tr.orbits,
                 maps: tr.maps,
@@ -390,18 +403,20 @@ mod tests {
     fn survival_is_the_first_failing_orbit_or_all_of_them() {
         let ok = at(0, 0.0, 0.0);
         assert_eq!(
-            survived_orbits(&[ok, at(1, 0.005, 0.01), at(2, 0.02, 0.0)]),
+            survived_orbits(&[ok, at(1, 0.005, 0.01), at(2, 0.02, 0.0)], None),
             2
         );
         assert_eq!(
-            survived_orbits(&[ok, at(1, 0.005, 0.06), at(2, 0.02, 0.0)]),
+            survived_orbits(&[ok, at(1, 0.005, 0.06), at(2, 0.02, 0.0)], Some(1.5)),
             1
         );
         assert_eq!(
-            survived_orbits(&[ok, at(1, 0.005, 0.01), at(2, 0.009, 0.04)]),
+            survived_orbits(&[ok, at(1, 0.005, 0.01), at(2, 0.009, 0.04)], None),
             2
         );
-        assert_eq!(survived_orbits(&[ok, at(1, f64::NAN, 0.0)]), 1);
+        assert_eq!(survived_orbits(&[ok, at(1, f64::NAN, 0.0)], None), 1);
+        // Stopped in orbit 3 with every recorded orbit fine: it failed in orbit 3.
+        assert_eq!(survived_orbits(&[ok, at(1, 0.005, 0.01)], Some(2.4)), 3);
         assert_eq!(map_orbits(10), vec![0, 2, 5, 10]);
         assert_eq!(map_orbits(1), vec![0, 1]);
     }

@@ -107,10 +107,20 @@ fn ring_metrics_of_the_snapshot_files_are_the_summarys() {
     };
     let runs = summary["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
+    assert!(
+        runs[0]["stopped"].is_null(),
+        "the standard ring runs its orbit"
+    );
     for run in runs {
         let scheme = run["scheme"].as_str().unwrap();
         assert_eq!(run["viscosity"], "cullen-dehnen");
+        // One orbit run: 1 whether it failed there, stopped before or neither (orbit 0 is the
+        // exact start).
+        assert_eq!(run["survived_orbits"].as_u64(), Some(1), "{scheme}");
         let orbits = run["orbits"].as_array().unwrap();
+        if !run["stopped"].is_null() {
+            continue;
+        }
         assert_eq!(orbits.len(), 2, "{scheme}: orbits 0 and 1");
         let dir = out.join("cullen-dehnen").join("snapshots");
         let t1 = orbits[1]["t"].as_f64().unwrap();
@@ -127,8 +137,6 @@ fn ring_metrics_of_the_snapshot_files_are_the_summarys() {
                 "{scheme} {key}: {value} vs {want}"
             );
         }
-        // One orbit run: 1 whether it failed there or not (orbit 0 is the exact start).
-        assert_eq!(run["survived_orbits"].as_u64(), Some(1), "{scheme}");
     }
     for f in [
         "summary.json",
@@ -289,9 +297,72 @@ fn a_hydro_run_restarted_from_its_snapshot_is_bit_identical() {
         ..opts.clone()
     };
     let e = run_hydro(&other, &wrong, Par::Rayon, &mut |_| {}).unwrap_err();
-    assert!(e.to_string().contains("not a snapshot of this kh problem"), "{e}");
+    assert!(
+        e.to_string().contains("not a snapshot of this kh problem"),
+        "{e}"
+    );
     let mut balsara = wrong.clone();
     balsara.hydro.viscosity = ViscosityOptions::for_switch(ViscositySwitch::Balsara);
     let e = run_hydro(&problem, &balsara, Par::Rayon, &mut |_| {}).unwrap_err();
     assert!(e.to_string().contains("viscosity"), "{e}");
+}
+
+/// The `ring` subcommand restarts from a snapshot bit-identically (the orbit-2 files of the
+/// two runs are the same bytes), and a run whose step collapses (the mass-conserving ring at
+/// h = 1 spacing, here) is kept as stopped, counted as failing in the orbit it stopped in.
+#[test]
+fn the_ring_restarts_bit_identically_and_keeps_a_stopped_run() {
+    let out = scratch("ring-restart");
+    let args = |dir: &std::path::Path| -> Vec<String> {
+        [
+            "ring",
+            "--n",
+            "300",
+            "--orbits",
+            "2",
+            "--viscosity",
+            "morris-monaghan",
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let whole = out.join("whole");
+    let a = args(&whole);
+    let summary = run_ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let period = summary["period"].as_f64().unwrap();
+    for run in summary["runs"].as_array().unwrap() {
+        let survived = run["survived_orbits"].as_u64().unwrap();
+        match run["stopped"].as_object() {
+            Some(s) => {
+                let t = s["t"].as_f64().unwrap();
+                assert!(t < 2.0 * period, "stopped at {t}");
+                let failed = run["orbits"].as_array().unwrap().iter().any(|o| {
+                    o["l1_vphi_rel"].as_f64().unwrap() > 0.01
+                        || o["mass_outside"].as_f64().unwrap() > 0.05
+                });
+                if !failed {
+                    assert_eq!(survived, (t / period).ceil() as u64);
+                }
+            }
+            None => assert!(run["stopped"].is_null()),
+        }
+    }
+    let snaps = whole.join("morris-monaghan/snapshots");
+    let again = out.join("again");
+    let mut b = args(&again);
+    let at = b.len() - 2; // --out DIR stays last
+    b.insert(at, "--restart".into());
+    b.insert(
+        at + 1,
+        snaps.join("standard_t6.284.csv").to_str().unwrap().into(),
+    );
+    let resumed = run_ok(&b.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(resumed["runs"].as_array().unwrap().len(), 1);
+    let end = |dir: &std::path::Path| {
+        std::fs::read(dir.join("morris-monaghan/snapshots/standard_t12.567.csv")).unwrap()
+    };
+    assert!(end(&whole) == end(&again), "restarted ring differs");
 }

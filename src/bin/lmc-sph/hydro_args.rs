@@ -93,6 +93,7 @@ impl HydroArgs {
             out: Some(self.out.clone().unwrap_or_else(|| PathBuf::from(out))),
             vtk: self.vtk,
             restart: self.restart.clone(),
+            ..defaults.clone()
         }
     }
 
@@ -157,6 +158,13 @@ impl HydroArgs {
         };
         (bar, callback)
     }
+}
+
+/// Where a run stopped before its end ("—" when it reached it), for the result tables.
+pub fn stopped(run: &lmc_sph::run::hydro::HydroRun) -> String {
+    run.stopped
+        .as_ref()
+        .map_or("—".into(), |s| format!("t = {:.3}: {}", s.t, s.reason))
 }
 
 /// The conservation table of a set of runs.

@@ -5,7 +5,7 @@ use lmc_sph::prelude::*;
 use lmc_sph::problems::KhSetup;
 use lmc_sph::run::kh::{run_kh, KhOptions, KH_FIT};
 
-use crate::hydro_args::{print_conservation, HydroArgs};
+use crate::hydro_args::{print_conservation, stopped, HydroArgs};
 use crate::parse::count;
 use crate::Failure;
 
@@ -56,16 +56,17 @@ pub fn run(args: &KhArgs) -> std::result::Result<(), Failure> {
         r.n, opts.run.t_end, KH_FIT
     );
     println!();
-    println!("| scheme | growth rate | M at the end | CG it mean | run s |");
-    println!("|---|---:|---:|---:|---:|");
+    println!("| scheme | growth rate | M at the end | CG it mean | run s | stopped |");
+    println!("|---|---:|---:|---:|---:|---|");
     for run in &r.runs {
         println!(
-            "| {} | {:.3} | {:.3e} | {:.2} | {:.1} |",
+            "| {} | {:.3} | {:.3e} | {:.2} | {:.1} | {} |",
             run.run.scheme,
             run.growth_rate,
             run.amplitude.last().map_or(f64::NAN, |a| a.m),
             run.run.solves.iterations_mean,
-            run.run.seconds
+            run.run.seconds,
+            stopped(&run.run)
         );
     }
     println!();

@@ -5,7 +5,7 @@ use lmc_sph::prelude::*;
 use lmc_sph::problems::RingSetup;
 use lmc_sph::run::ring::{run_ring, RingOptions};
 
-use crate::hydro_args::{print_conservation, HydroArgs};
+use crate::hydro_args::{print_conservation, stopped, HydroArgs};
 use crate::parse::count;
 use crate::Failure;
 
@@ -53,12 +53,12 @@ pub fn run(args: &RingArgs) -> std::result::Result<(), Failure> {
         r.n, opts.orbits, r.period
     );
     println!();
-    println!("| scheme | viscosity | survived orbits | L1 v_phi rel at the end | mass left | accreted | CG it mean | run s |");
-    println!("|---|---|---:|---:|---:|---:|---:|---:|");
+    println!("| scheme | viscosity | survived orbits | L1 v_phi rel at the end | mass left | accreted | CG it mean | run s | stopped |");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---|");
     for run in &r.runs {
         let last = run.orbits.last().map(|o| o.metrics).unwrap_or_default();
         println!(
-            "| {} | {} | {} | {:.3e} | {:.3e} | {:.3e} | {:.2} | {:.1} |",
+            "| {} | {} | {} | {:.3e} | {:.3e} | {:.3e} | {:.2} | {:.1} | {} |",
             run.run.scheme,
             run.viscosity,
             run.survived_orbits,
@@ -66,7 +66,8 @@ pub fn run(args: &RingArgs) -> std::result::Result<(), Failure> {
             last.mass_outside,
             last.accreted,
             run.run.solves.iterations_mean,
-            run.run.seconds
+            run.run.seconds,
+            stopped(&run.run)
         );
     }
     println!();
