@@ -29,6 +29,12 @@ pub struct SodOptions {
     pub run: HydroRunOptions,
 }
 
+/// h over the spacing of the 3D tube (the default's 1.8 is 2D's): at 1.8 the shock
+/// compresses the lattice along x to 3.8 spacings of h, A's smallest eigenvalue falls to
+/// round-off, xdot = A^-1 v departs from v by 250 behind the shock at t = 0.07 and the step
+/// collapses; at 1.5 |xdot - v| stays below 0.5 and the bound is met. docs/hydro.md.
+pub const SOD_H_FACTOR_3D: f64 = 1.5;
+
 impl Default for SodOptions {
     /// n_x = 400, 20 across, gamma = 5/3, to t = 0.2; Wendland C4 at h = 1.8 spacings and
     /// ramps of 2 spacings between the states. The mass-conserving scheme needs both: the

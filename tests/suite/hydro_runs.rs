@@ -19,11 +19,12 @@ use crate::common::{lmc, run_ok, scratch};
 /// under-resolves the rarefied star region, where the spacing doubles) and meets it with the
 /// Gaussian at h = 1.5 spacings and sharp states, a kernel whose symmetric form is indefinite
 /// at that h, so the mass-conserving scheme cannot use it. docs/hydro.md has both tables.
-fn sod_cases(ny_standard: usize, ny_mc: usize) -> [SodOptions; 2] {
+fn sod_cases(ny_standard: usize, ny_mc: usize, h_mc: f64) -> [SodOptions; 2] {
     let mc = SodOptions {
         ny: ny_mc,
         run: HydroRunOptions {
             schemes: vec![SchemeKind::MassConserving],
+            h_factor: h_mc,
             ..SodOptions::default().run
         },
         ..Default::default()
@@ -42,8 +43,8 @@ fn sod_cases(ny_standard: usize, ny_mc: usize) -> [SodOptions; 2] {
     [standard, mc]
 }
 
-fn assert_sod_bound<const D: usize>(ny_standard: usize, ny_mc: usize) {
-    for opts in sod_cases(ny_standard, ny_mc) {
+fn assert_sod_bound<const D: usize>(ny_standard: usize, ny_mc: usize, h_mc: f64) {
+    for opts in sod_cases(ny_standard, ny_mc, h_mc) {
         let r = run_sod::<D>(&opts, Par::Rayon, &mut |_| {}).unwrap();
         let run = &r.runs[0];
         let (l1, s) = (run.l1, run.run.scheme);
@@ -56,17 +57,17 @@ fn assert_sod_bound<const D: usize>(ny_standard: usize, ny_mc: usize) {
 
 #[test]
 fn sod_at_nx_400_meets_the_l1_bound_in_both_schemes() {
-    assert_sod_bound::<2>(20, 20);
+    assert_sod_bound::<2>(20, 20, SodOptions::default().run.h_factor);
 }
 
 /// The thin periodic 3D tube meets the 2D bound: 10 x 10 across for the standard scheme (the
 /// Gaussian's support of 4.5 spacings must stay below half the width), 8 x 8 for the
-/// mass-conserving one (Wendland C4's 3.6). Minutes to an hour in release, so run with
-/// `--ignored`; docs/hydro.md has the figures.
+/// mass-conserving one, at the 3D tube's h = 1.5 spacings (Wendland C4's support 3 spacings).
+/// Tens of minutes in release, so run with `--ignored`; docs/hydro.md has the figures.
 #[test]
 #[ignore = "minutes: cargo test --release --test suite -- --ignored hydro_runs::"]
 fn sod_in_a_thin_3d_tube_meets_the_same_bound() {
-    assert_sod_bound::<3>(10, 8);
+    assert_sod_bound::<3>(10, 8, lmc_sph::run::sod::SOD_H_FACTOR_3D);
 }
 
 /// Must-show 4: L1(v_phi) falls from 32^2 to 64^2 to 128^2 in both schemes (minutes: run

@@ -27,7 +27,8 @@ pub struct HydroArgs {
     /// Kernel [default: wendland-c4 for sod, gaussian for gresho].
     #[arg(long, value_parser = named::<KernelKind>())]
     pub kernel: Option<KernelKind>,
-    /// Smoothing length over the particle spacing [default: 1.8 for sod, 1 for gresho].
+    /// Smoothing length over the particle spacing [default: 1.8 for sod (1.5 in 3D), 1 for
+    /// gresho, ring and kh].
     #[arg(long, allow_negative_numbers = true, value_parser = positive)]
     pub h_factor: Option<f64>,
     /// Time integrator.

@@ -2,7 +2,7 @@
 
 use clap::Args;
 use lmc_sph::prelude::*;
-use lmc_sph::run::sod::{run_sod, SodOptions};
+use lmc_sph::run::sod::{run_sod, SodOptions, SOD_H_FACTOR_3D};
 
 use crate::hydro_args::{print_conservation, HydroArgs};
 use crate::Failure;
@@ -30,11 +30,15 @@ pub struct SodArgs {
 /// Runs `lmc-sph sod`.
 pub fn run(args: &SodArgs) -> std::result::Result<(), Failure> {
     args.hydro.single_viscosity("sod")?;
+    let mut defaults = SodOptions::default().run;
+    if args.dim == 3 {
+        defaults.h_factor = SOD_H_FACTOR_3D;
+    }
     let opts = SodOptions {
         nx: args.nx,
         ny: args.ny,
         smooth: args.smooth,
-        run: args.hydro.options(&SodOptions::default().run, "out/sod"),
+        run: args.hydro.options(&defaults, "out/sod"),
     };
     let (bar, mut progress) = args.hydro.progress();
     let result = args.hydro.solve.threads.install(|| match args.dim {
