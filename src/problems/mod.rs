@@ -1,7 +1,9 @@
 //! Initial conditions: particle arrangements, glasses, the Cartesian shear flow, a random
-//! velocity field, the Sod shock tube, the Gresho–Chan vortex, the Keplerian ring and Kelvin–Helmholtz.
+//! velocity field, the Sod shock tube, the Gresho–Chan vortex, the Keplerian ring, Hopkins'
+//! disc and Kelvin–Helmholtz.
 
 mod arrangement;
+mod disc;
 mod fields;
 mod glass;
 mod gresho;
@@ -11,6 +13,7 @@ mod shear;
 mod sod;
 
 pub use arrangement::{arrange, lattice_dims, Arrangement};
+pub use disc::{disc_metrics, DiscMetrics, HopkinsDisc, DISC_FAILURE, DISC_WINDOW};
 pub use fields::random_field;
 pub use glass::{glass, glass_quality, GlassOptions, GlassQuality, GlassStart};
 pub use gresho::{gresho_polar, gresho_pressure, gresho_velocity, gresho_vphi, GRESHO_CENTRE};

@@ -1,5 +1,6 @@
 //! Drivers that tie a scheme, an integrator, diagnostics and output together.
 
+pub mod disc;
 pub mod gresho;
 pub mod hydro;
 pub mod kh;

@@ -366,3 +366,71 @@ fn the_ring_restarts_bit_identically_and_keeps_a_stopped_run() {
     };
     assert!(end(&whole) == end(&again), "restarted ring differs");
 }
+
+/// Hopkins' disc: the lattice fills the annulus (particle count within 2 % of its area over
+/// the spacing squared), starts on circular orbits (L1(v) round-off) at its surface density
+/// (the Gaussian's lattice sum at h = spacing: L1(Sigma) below 1e-3 away from the edges),
+/// and `ring --disc hopkins` writes SWIFT's metrics from its snapshots' function.
+#[test]
+fn hopkins_disc_starts_circular_at_its_density_and_reports_swifts_metrics() {
+    use lmc_sph::problems::{disc_metrics, HopkinsDisc};
+    let setup = HopkinsDisc {
+        spacing: 4.0 / 64.0,
+        ..Default::default()
+    };
+    let init = setup.initial_state().unwrap();
+    let n = init.masses.len();
+    let area = std::f64::consts::PI * (setup.outer.powi(2) - setup.inner.powi(2));
+    let expected = area / setup.spacing.powi(2);
+    assert!(
+        (n as f64 - expected).abs() < 0.02 * expected,
+        "{n} vs {expected}"
+    );
+    let out = scratch("disc");
+    let summary = run_ok(&[
+        "ring",
+        "--disc",
+        "hopkins",
+        "--n",
+        &n.to_string(),
+        "--t-end",
+        "0.4",
+        "--viscosity",
+        "balsara",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for run in runs {
+        let scheme = run["scheme"].as_str().unwrap();
+        let metrics = run["metrics"].as_array().unwrap();
+        let first = &metrics[0];
+        assert_eq!(first["t"].as_f64(), Some(0.0));
+        assert!(first["l1_v"].as_f64().unwrap() < 1e-14, "{scheme}: {first}");
+        assert!(
+            first["l1_sigma"].as_f64().unwrap() < 1e-3,
+            "{scheme}: {first}"
+        );
+        assert!(run.get("t_fail_velocity").is_some() && run.get("t_fail_density").is_some());
+        // The summary's metrics at t = 0 are the function's on the snapshot file.
+        let snap =
+            read_snapshot(&out.join(format!("balsara/snapshots/{scheme}_t0.000.csv"))).unwrap();
+        let m = disc_metrics(
+            &HopkinsDisc {
+                spacing: summary["options"]["setup"]["spacing"].as_f64().unwrap(),
+                ..setup
+            },
+            &snap,
+        )
+        .unwrap();
+        assert_eq!(m.l1_sigma, first["l1_sigma"].as_f64().unwrap(), "{scheme}");
+        assert_eq!(m.l1_v, first["l1_v"].as_f64().unwrap(), "{scheme}");
+    }
+    for f in ["disc.png", "disc_metrics.png", "conservation.png"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let refused = lmc(&["ring", "--disc", "hopkins", "--orbits", "2", "--quiet"]);
+    assert_eq!(refused.status.code(), Some(2));
+}
