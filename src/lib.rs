@@ -13,8 +13,8 @@
 //! assembles it for checks and preconditioners, solves it with preconditioned Krylov methods at
 //! every stage of an explicit integrator, and runs the standard and the mass-conserving
 //! schemes side by side on the paper's shear flow and, with pressure, viscosity, energy and
-//! gravity ([`hydro`]), on the Sod shock tube, the Gresho vortex, a Keplerian ring and a
-//! Kelvin–Helmholtz layer.
+//! gravity ([`hydro`]), on the Sod shock tube, the Gresho vortex, a Keplerian ring, Hopkins'
+//! disc and a Kelvin–Helmholtz layer.
 //!
 //! The paper: Yusuke Imaeda (National Astronomical Observatory of Japan) and Shu-ichiro
 //! Inutsuka (Kyoto University), *The Local Mass Conservation in SPH*; the method in full:
@@ -54,9 +54,9 @@
 //! | [`integrate`] | explicit integrators over a small [`System`](integrate::System) trait |
 //! | [`scheme`] | the standard and the mass-conserving scheme |
 //! | [`hydro`] | pressure, viscosity, energy, gravity: pair functions, loops, the [`Hydro`](hydro::Hydro) system |
-//! | [`problems`] | initial conditions: lattices, glass, shear flow, Sod, Gresho, the Keplerian ring, Kelvin–Helmholtz, a random field |
+//! | [`problems`] | initial conditions: lattices, glass, shear flow, Sod, Gresho, the Keplerian ring, Hopkins' disc, Kelvin–Helmholtz, a random field |
 //! | [`io`] | CSV and JSON snapshots, Matrix Market, PNG figures, VTK |
-//! | [`run`] | the shear-flow reproduction, [`run_shear`](run::run_shear); the Sod, Gresho, ring and Kelvin–Helmholtz runs |
+//! | [`run`] | the shear-flow reproduction, [`run_shear`](run::run_shear); the Sod, Gresho, ring, disc and Kelvin–Helmholtz runs |
 //!
 //! The [`prelude`] holds the types a solve and a run need. The command line `lmc-sph`
 //! (`src/bin/lmc-sph/`) adds no physics: every number it prints comes from these modules.
