@@ -10,9 +10,9 @@ use super::hydro::{
     plot_conservation, run_hydro_observed, write_summary, HydroProblem, HydroProgress, HydroRun,
     HydroRunOptions,
 };
-use super::ring::RING_DT_FLOOR;
+use super::ring::{disc_physics, RING_DT_FLOOR};
 use crate::error::{Error, Result};
-use crate::hydro::{EquationOfState, PointMass, ViscosityOptions, ViscositySwitch};
+use crate::hydro::{ViscosityOptions, ViscositySwitch};
 use crate::io::snapshot::Snapshot;
 use crate::io::{
     plot_maps, plot_panels, MapPanel, MapsOptions, PanelsOptions, XyPanel, XySeries, XyStyle,
@@ -133,14 +133,8 @@ pub fn run_disc(
     for visc in &opts.viscosities {
         visc.validate()?;
         let mut run_opts = opts.run.clone();
-        run_opts.hydro.eos = EquationOfState::Isothermal {
-            sound_speed: opts.setup.sound_speed(),
-        };
-        run_opts.hydro.gravity = Some(PointMass {
-            gm: opts.setup.gm,
-            centre: [0.0; 3],
-            softening: opts.setup.softening,
-        });
+        let s = &opts.setup;
+        disc_physics(s.sound_speed(), s.gm, s.softening, &mut run_opts);
         run_opts.hydro.viscosity = *visc;
         run_opts.out = opts.run.out.as_ref().map(|o| o.join(visc.switch.name()));
         let mut samples: BTreeMap<String, (Vec<DiscSample>, Vec<Snapshot>)> = BTreeMap::new();

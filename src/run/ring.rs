@@ -148,13 +148,17 @@ pub fn ring_problem(setup: &RingSetup, h_factor: f64) -> Result<HydroProblem<2>>
 
 /// The ring's physics: isothermal at its sound speed, the point mass at the origin.
 pub fn ring_physics(setup: &RingSetup, run: &mut HydroRunOptions) {
-    run.hydro.eos = EquationOfState::Isothermal {
-        sound_speed: setup.sound_speed,
-    };
+    disc_physics(setup.sound_speed, setup.gm, setup.softening, run);
+}
+
+/// A disc's physics: isothermal at `sound_speed`, a point mass `gm` at the origin with Plummer
+/// `softening`.
+pub fn disc_physics(sound_speed: f64, gm: f64, softening: f64, run: &mut HydroRunOptions) {
+    run.hydro.eos = EquationOfState::Isothermal { sound_speed };
     run.hydro.gravity = Some(PointMass {
-        gm: setup.gm,
+        gm,
         centre: [0.0; 3],
-        softening: setup.softening,
+        softening,
     });
 }
 
