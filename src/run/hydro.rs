@@ -237,8 +237,12 @@ impl Restart {
                 "an alpha column is needed exactly when the switch evolves alpha ({switch})"
             )));
         }
+        let scheme: SchemeKind = s.meta.scheme.parse()?;
+        if !opts.schemes.contains(&scheme) {
+            return Err(bad(format!("a {scheme} snapshot, a scheme not asked for")));
+        }
         Ok(Restart {
-            scheme: s.meta.scheme.parse()?,
+            scheme,
             t: s.meta.time,
             step: s.meta.step,
             positions: s.positions,

@@ -305,6 +305,12 @@ fn a_hydro_run_restarted_from_its_snapshot_is_bit_identical() {
     balsara.hydro.viscosity = ViscosityOptions::for_switch(ViscositySwitch::Balsara);
     let e = run_hydro(&problem, &balsara, Par::Rayon, &mut |_| {}).unwrap_err();
     assert!(e.to_string().contains("viscosity"), "{e}");
+    let only_mc = HydroRunOptions {
+        schemes: vec![SchemeKind::MassConserving],
+        ..wrong.clone()
+    };
+    let e = run_hydro(&problem, &only_mc, Par::Rayon, &mut |_| {}).unwrap_err();
+    assert!(e.to_string().contains("not asked for"), "{e}");
 }
 
 /// The `ring` subcommand restarts from a snapshot bit-identically (the orbit-2 files of the
