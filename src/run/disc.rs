@@ -6,9 +6,9 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use super::conservation::plot_conservation;
 use super::hydro::{
-    plot_conservation, run_hydro_observed, write_summary, HydroProblem, HydroProgress, HydroRun,
-    HydroRunOptions,
+    run_hydro_observed, write_summary, HydroProblem, HydroProgress, HydroRun, HydroRunOptions,
 };
 use super::ring::{disc_physics, RING_DT_FLOOR};
 use crate::error::{Error, Result};

@@ -1,9 +1,12 @@
 //! Drivers that tie a scheme, an integrator, diagnostics and output together.
 
+pub mod conservation;
 pub mod disc;
 pub mod gresho;
 pub mod hydro;
+mod hydro_problem;
 pub mod kh;
+mod restart;
 pub mod ring;
 pub mod shear;
 pub mod sod;

@@ -3,9 +3,9 @@
 
 use serde::Serialize;
 
+use super::conservation::plot_conservation;
 use super::hydro::{
-    plot_conservation, run_hydro, write_summary, HydroProblem, HydroProgress, HydroRun,
-    HydroRunOptions,
+    run_hydro, write_summary, HydroProblem, HydroProgress, HydroRun, HydroRunOptions,
 };
 use crate::error::Result;
 use crate::hydro::riemann::{RiemannSolution, State1d};
