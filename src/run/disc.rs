@@ -10,7 +10,7 @@ use super::conservation::plot_conservation;
 use super::hydro::{
     run_hydro_observed, write_summary, HydroProblem, HydroProgress, HydroRun, HydroRunOptions,
 };
-use super::ring::{disc_physics, RING_DT_FLOOR};
+use super::ring::{disc_physics, per_viscosity, RING_DT_FLOOR};
 use crate::error::{Error, Result};
 use crate::hydro::{ViscosityOptions, ViscositySwitch};
 use crate::io::snapshot::Snapshot;
@@ -130,13 +130,10 @@ pub fn run_disc(
     }
     let problem = disc_problem(&opts.setup, opts.run.h_factor, opts.run.t_end)?;
     let mut runs = Vec::new();
-    for visc in &opts.viscosities {
-        visc.validate()?;
-        let mut run_opts = opts.run.clone();
+    for mut run_opts in per_viscosity(&opts.viscosities, &opts.run)? {
         let s = &opts.setup;
         disc_physics(s.sound_speed(), s.gm, s.softening, &mut run_opts);
-        run_opts.hydro.viscosity = *visc;
-        run_opts.out = opts.run.out.as_ref().map(|o| o.join(visc.switch.name()));
+        let switch = run_opts.hydro.viscosity.switch;
         let mut samples: BTreeMap<String, (Vec<DiscSample>, Vec<Snapshot>)> = BTreeMap::new();
         let mut failure: Option<Error> = None;
         let shown = &problem.snapshot_times;
@@ -168,7 +165,7 @@ pub fn run_disc(
             runs.push(DiscRun {
                 t_fail_velocity: first_crossing(&metrics, |m| m.l1_v, DISC_FAILURE.0),
                 t_fail_density: first_crossing(&metrics, |m| m.l1_sigma, DISC_FAILURE.1),
-                viscosity: visc.switch,
+                viscosity: switch,
                 metrics,
                 maps,
                 run,

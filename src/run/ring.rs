@@ -182,14 +182,10 @@ pub fn run_ring(
     let shown = map_orbits(opts.orbits);
     problem.snapshot_times = shown.iter().map(|&k| k as f64 * period).collect();
     let mut runs = Vec::new();
-    for visc in &restart_viscosities(opts)? {
-        visc.validate()?;
-        let mut run_opts = opts.run.clone();
+    for mut run_opts in per_viscosity(&opts.viscosities, &opts.run)? {
         ring_physics(&opts.setup, &mut run_opts);
-        run_opts.hydro.viscosity = *visc;
         run_opts.t_end = opts.orbits as f64 * period;
         run_opts.diag_every = period;
-        run_opts.out = opts.run.out.as_ref().map(|o| o.join(visc.switch.name()));
         let mut trackers: BTreeMap<String, Tracker> = BTreeMap::new();
         let mut failure: Option<Error> = None;
         let mut observe = |snap: &Snapshot| {
@@ -220,7 +216,7 @@ pub fn run_ring(
             let stopped = run.stopped.as_ref().map(|s| s.t / period);
             runs.push(RingRun {
                 survived_orbits: survived_orbits(&tr.orbits, stopped),
-                viscosity: visc.switch,
+                viscosity: run_opts.hydro.viscosity.switch,
                 orbits: tr.orbits,
                 maps: tr.maps,
                 run,
@@ -247,27 +243,41 @@ pub fn run_ring(
     Ok(result)
 }
 
-/// The viscosities to run: all of `opts`, or for a restart the one its snapshot was written
-/// with (which must be among them).
-fn restart_viscosities(opts: &RingOptions) -> Result<Vec<ViscosityOptions>> {
-    let Some(path) = &opts.run.restart else {
-        return Ok(opts.viscosities.clone());
+/// One run's options per viscosity of `viscosities` (for a restart, only the one its snapshot
+/// was written with, which must be among them): each switch checked, set in a copy of `run`,
+/// and writing under `OUT/<switch>/`. The ring and the disc share it.
+pub(crate) fn per_viscosity(
+    viscosities: &[ViscosityOptions],
+    run: &HydroRunOptions,
+) -> Result<Vec<HydroRunOptions>> {
+    let chosen = match &run.restart {
+        None => viscosities.to_vec(),
+        Some(path) => {
+            let snap = crate::io::snapshot::read_snapshot(path)?;
+            let name = snap.meta.viscosity.unwrap_or_default();
+            let found = viscosities.iter().find(|v| v.switch.name() == name);
+            let Some(v) = found else {
+                return Err(Error::invalid(
+                    "restart",
+                    format!(
+                        "{} was written with viscosity '{name}', which is not among those asked for",
+                        path.display()
+                    ),
+                ));
+            };
+            vec![*v]
+        }
     };
-    let snap = crate::io::snapshot::read_snapshot(path)?;
-    let name = snap.meta.viscosity.unwrap_or_default();
-    opts.viscosities
-        .iter()
-        .find(|v| v.switch.name() == name)
-        .map(|v| vec![*v])
-        .ok_or_else(|| {
-            Error::invalid(
-                "restart",
-                format!(
-                    "{} was written with viscosity '{name}', which is not among those asked for",
-                    path.display()
-                ),
-            )
+    chosen
+        .into_iter()
+        .map(|visc| {
+            visc.validate()?;
+            let mut r = run.clone();
+            r.hydro.viscosity = visc;
+            r.out = run.out.as_ref().map(|o| o.join(visc.switch.name()));
+            Ok(r)
         })
+        .collect()
 }
 
 /// A run's label: scheme and viscosity.
