@@ -135,6 +135,16 @@ pub enum Error {
     /// The neighbour search could not be built.
     #[error("neighbour search failed: {0}")]
     NeighbourSearch(String),
+    /// A run over several processes stopped: this process's own error, or the one another
+    /// process (`rank`) hit, so that every process returns an error and none waits for the
+    /// others (`crate::distributed`).
+    #[error("process {rank} of the distributed run: {message}")]
+    Distributed {
+        /// The process that failed first (lowest rank among those that failed).
+        rank: usize,
+        /// Its error, as text.
+        message: String,
+    },
     /// Reading or writing a file failed.
     #[error("I/O error on {path}: {source}")]
     Io {

@@ -56,6 +56,7 @@
 //! | [`hydro`] | pressure, viscosity, energy, gravity: pair functions, loops, the [`Hydro`](hydro::Hydro) system |
 //! | [`problems`] | initial conditions: lattices, glass, shear flow, Sod, Gresho, the Keplerian ring, Hopkins' disc, Kelvin–Helmholtz, a random field |
 //! | [`io`] | CSV and JSON snapshots, Matrix Market, PNG figures, VTK |
+//! | [`distributed`] | past one process: Hilbert-curve decomposition, halos, the operator, the solve and the shear run over processes (MPI with feature `mpi`) |
 //! | [`run`] | the shear-flow reproduction, [`run_shear`](run::run_shear); the Sod, Gresho, ring, disc and Kelvin–Helmholtz runs |
 //!
 //! The [`prelude`] holds the types a solve and a run need. The command line `lmc-sph`
@@ -68,6 +69,7 @@
 
 pub mod configuration;
 pub mod diagnostics;
+pub mod distributed;
 pub mod error;
 pub mod geometry;
 pub mod gradient;

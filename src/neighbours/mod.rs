@@ -20,7 +20,7 @@ pub(crate) use groups::Groups;
 pub use kdtree::KdTreeSearch;
 pub(crate) use list::ListBuffers;
 pub use list::NeighbourList;
-pub use order::{hilbert_order, morton_order};
+pub use order::{hilbert_keys, hilbert_order, morton_order};
 
 /// A spatial index that proposes candidate neighbours.
 pub trait NeighbourSearch<const D: usize>: Sync {

@@ -49,6 +49,46 @@ pub fn hilbert_order<const D: usize>(positions: &[[f64; D]]) -> Result<Vec<usize
     sorted_by_key(positions, |q| hilbert_index(q, bits))
 }
 
+/// The Hilbert index of each position quantised over the fixed box `[0, lengths)` (63 / D
+/// bits an axis; a coordinate outside is clamped to the box's edge cells): unlike
+/// [`hilbert_order`], whose quantisation follows the bounding box of the points given, keys
+/// of different point sets (the particles of different processes, or of different times)
+/// compare on one curve, so contiguous key ranges cut the box into compact pieces (the
+/// domain decomposition of `crate::distributed`). An error for a non-finite coordinate.
+///
+/// ```
+/// use lmc_sph::neighbours::hilbert_keys;
+/// // The curve over the unit square visits the quadrant at the origin first.
+/// let k = hilbert_keys(&[[0.1, 0.1], [0.9, 0.1]], &[1.0, 1.0]).unwrap();
+/// assert!(k[0] < k[1]);
+/// ```
+pub fn hilbert_keys<const D: usize>(
+    positions: &[[f64; D]],
+    lengths: &[f64; D],
+) -> Result<Vec<u64>> {
+    if D == 0 || D > 3 {
+        return Err(Error::invalid("dimension", format!("{D} (1, 2 or 3)")));
+    }
+    let bits = 63 / D as u32;
+    let top = ((1u64 << bits) - 1) as f64;
+    let scale: [f64; D] = std::array::from_fn(|k| (top + 1.0) / lengths[k]);
+    positions
+        .iter()
+        .enumerate()
+        .map(|(index, p)| {
+            if let Some(k) = (0..D).find(|&k| !p[k].is_finite()) {
+                return Err(Error::NonFinite {
+                    what: "position",
+                    index,
+                    value: p[k],
+                });
+            }
+            let q: [u64; D] = std::array::from_fn(|k| (p[k] * scale[k]).clamp(0.0, top) as u64);
+            Ok(hilbert_index(&q, bits))
+        })
+        .collect()
+}
+
 /// The particles sorted by `key` of their coordinates quantised to 63 / D bits over the
 /// bounding box (ties in index order).
 fn sorted_by_key<const D: usize>(

@@ -9,6 +9,8 @@ pub mod kh;
 mod restart;
 pub mod ring;
 pub mod shear;
+mod shear_options;
+mod shear_stepper;
 pub mod sod;
 
 pub use shear::{run_shear, ShearOptions, ShearResult, ShearRun};

@@ -3,174 +3,31 @@
 //! from the same start. With P = 0 the exact flow is steady; the summation density should stay
 //! at its initial value, and in the standard scheme it does not.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
 
+use super::shear_options::ser_display;
+pub use super::shear_options::ShearOptions;
+pub(crate) use super::shear_options::{ser_schemes, ser_solver};
+pub(crate) use super::shear_stepper::shear_snapshot;
+use super::shear_stepper::LocalStepper;
+pub(crate) use super::shear_stepper::{MakeStepper, ShearStart, ShearStepper};
 use crate::diagnostics::{DensityError, SolveRecord, SolveSummary};
-use crate::error::{check_positive_value, Error, Result};
+use crate::error::{Error, Result};
 use crate::geometry::Domain;
-use crate::gradient::GradientKind;
-use crate::integrate::{Integrator, IntegratorKind};
-use crate::io::snapshot::{
-    read_snapshot, write_snapshot, BoxMeta, KernelMeta, Snapshot, SnapshotMeta,
-};
+use crate::integrate::Integrator;
+use crate::io::snapshot::{read_snapshot, write_snapshot, Snapshot};
 use crate::io::{
     plot_density_error, plot_fig1, write_json, DensityErrorOptions, DensityErrorSeries,
     Fig1Options, PanelData,
 };
-use crate::kernel::{Kernel, KernelKind};
-use crate::operator::Strategy;
+use crate::kernel::Kernel;
 use crate::par::Par;
-use crate::problems::{
-    arrange, glass, shear_velocity, unit_box_particles, Arrangement, GlassOptions,
-};
-use crate::scheme::{Scheme, SchemeKind, SchemeOptions, VelocityMode};
-use crate::velocity::{true_residual, VelocitySolver, VelocitySolverOptions};
-
-/// Everything the shear run uses. The defaults reproduce the paper: N = 4000 in 2D, a glass
-/// start, the Gaussian at h = 1/sqrt(N), midpoint RK2 with dt = 0.01 to t = 2.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct ShearOptions {
-    /// Particle count.
-    pub n: usize,
-    /// Initial arrangement.
-    #[serde(serialize_with = "ser_display")]
-    pub arrangement: Arrangement,
-    /// Seed of the arrangement.
-    pub seed: u64,
-    /// Kernel.
-    #[serde(serialize_with = "ser_display")]
-    pub kernel: KernelKind,
-    /// h over the mean spacing N^(-1/D).
-    pub h_factor: f64,
-    /// End time.
-    pub t_end: f64,
-    /// Time step (the largest, with a Courant number).
-    pub dt: f64,
-    /// Courant number C for dt = C h / max |xdot| (capped by `dt`); `None`: fixed dt.
-    pub courant: Option<f64>,
-    /// Integrator.
-    #[serde(serialize_with = "ser_display")]
-    pub integrator: IntegratorKind,
-    /// Eq. (1) solver of the mass-conserving scheme.
-    #[serde(serialize_with = "ser_solver")]
-    pub solver: VelocitySolverOptions,
-    /// Prescribed or evolved fluid velocity.
-    #[serde(serialize_with = "ser_display")]
-    pub velocity: VelocityMode,
-    /// Gradient estimate of the evolved velocity.
-    #[serde(serialize_with = "ser_display")]
-    pub gradient: GradientKind,
-    /// The schemes to run, in order.
-    #[serde(serialize_with = "ser_schemes")]
-    pub schemes: Vec<SchemeKind>,
-    /// Interval of the density diagnostics.
-    pub diag_every: f64,
-    /// Times of snapshots (t = 0, 1, 2 and the end by default).
-    pub snapshot_times: Vec<f64>,
-    /// Time of the Fig. 1 panels.
-    pub figure_time: f64,
-    /// Output directory (`None`: nothing written).
-    pub out: Option<PathBuf>,
-    /// Restart one scheme from this snapshot CSV instead of the initial condition.
-    pub restart: Option<PathBuf>,
-    /// Glass relaxation options.
-    #[serde(skip)]
-    pub glass: GlassOptions,
-}
-
-fn ser_display<T: std::fmt::Display, S: serde::Serializer>(
-    t: &T,
-    s: S,
-) -> std::result::Result<S::Ok, S::Error> {
-    s.serialize_str(&t.to_string())
-}
-pub(crate) fn ser_schemes<S: serde::Serializer>(
-    v: &[SchemeKind],
-    s: S,
-) -> std::result::Result<S::Ok, S::Error> {
-    use serde::ser::SerializeSeq;
-    let mut seq = s.serialize_seq(Some(v.len()))?;
-    for k in v {
-        seq.serialize_element(k.name())?;
-    }
-    seq.end()
-}
-pub(crate) fn ser_solver<S: serde::Serializer>(
-    c: &VelocitySolverOptions,
-    s: S,
-) -> std::result::Result<S::Ok, S::Error> {
-    use serde::ser::SerializeMap;
-    let mut m = s.serialize_map(Some(5))?;
-    m.serialize_entry("solver", c.solver.name())?;
-    m.serialize_entry("precond", &c.precond.map(|p| p.name()))?;
-    m.serialize_entry("strategy", c.strategy.name())?;
-    m.serialize_entry("tol", &c.krylov.rtol)?;
-    m.serialize_entry("max_iter", &c.krylov.max_iter)?;
-    m.end()
-}
-
-impl Default for ShearOptions {
-    fn default() -> Self {
-        ShearOptions {
-            n: 4000,
-            arrangement: Arrangement::Glass,
-            seed: 1,
-            kernel: KernelKind::Gaussian,
-            h_factor: 1.0,
-            t_end: 2.0,
-            dt: 0.01,
-            courant: None,
-            integrator: IntegratorKind::Midpoint,
-            solver: VelocitySolverOptions::default(),
-            velocity: VelocityMode::Prescribed,
-            gradient: GradientKind::Corrected,
-            schemes: SchemeKind::ALL.to_vec(),
-            diag_every: 0.05,
-            snapshot_times: vec![0.0, 1.0, 2.0],
-            figure_time: 1.0,
-            out: None,
-            restart: None,
-            glass: GlassOptions::default(),
-        }
-    }
-}
-
-impl ShearOptions {
-    /// Checks every option before any work is done.
-    pub fn validate(&self, dim: usize) -> Result<()> {
-        let pos = check_positive_value;
-        if !(2..=3).contains(&dim) {
-            return Err(Error::invalid("dimension", format!("{dim} (2 or 3)")));
-        }
-        if self.n == 0 {
-            return Err(Error::Empty);
-        }
-        pos("t-end", self.t_end)?;
-        pos("dt", self.dt)?;
-        pos("h-factor", self.h_factor)?;
-        pos("diagnostics interval", self.diag_every)?;
-        if let Some(c) = self.courant {
-            pos("Courant number", c)?;
-        }
-        if self.schemes.is_empty() {
-            return Err(Error::invalid("schemes", "at least one"));
-        }
-        for &t in &self.snapshot_times {
-            if !(t.is_finite() && t >= 0.0) {
-                return Err(Error::invalid("snapshot time", format!("{t}")));
-            }
-        }
-        VelocitySolver::new(self.solver, Par::Seq)?;
-        if let Some(out) = &self.out {
-            crate::io::prepare_output(out)?;
-        }
-        Ok(())
-    }
-}
+use crate::problems::{arrange, glass, shear_velocity, unit_box_particles, Arrangement};
+use crate::scheme::{Scheme, SchemeKind, SchemeOptions};
 
 /// One scheme's run.
 #[derive(Clone, Debug, Serialize)]
@@ -273,10 +130,48 @@ pub fn run_shear<const D: usize>(
     par: Par,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<ShearResult> {
-    opts.validate(D)?;
-    let setup = Instant::now();
     let kernel = Kernel::new(opts.kernel, D)?;
     let domain = Domain::<D>::periodic_unit();
+    run_shear_with::<D>(opts, true, progress, &mut |opts, kind, start| {
+        let scheme_cfg = SchemeOptions {
+            kind,
+            velocity: opts.velocity,
+            gradient: opts.gradient,
+            solver: opts.solver,
+        };
+        let field: crate::scheme::VelocityField<D> =
+            Arc::new(|x: &[f64; D], _t: f64| shear_velocity(x));
+        let mut scheme = Scheme::new(
+            scheme_cfg,
+            domain,
+            kernel,
+            start.masses.clone(),
+            start.h.clone(),
+            Some(field),
+            par,
+        )?;
+        scheme.set_particle_velocity(&start.xdot)?;
+        let integrator = Integrator::new(opts.integrator, start.x.len(), start.v.len());
+        Ok(Box::new(LocalStepper {
+            scheme,
+            integrator,
+            x: start.x.clone(),
+            v: start.v.clone(),
+        }))
+    })
+}
+
+/// [`run_shear`] with the stepper that `make` builds for each scheme; `writes`: whether this
+/// process writes the outputs (every process of a distributed run computes the same result,
+/// one writes it).
+pub(crate) fn run_shear_with<'a, const D: usize>(
+    opts: &ShearOptions,
+    writes: bool,
+    progress: &mut dyn FnMut(Progress),
+    make: &mut MakeStepper<'a, D>,
+) -> Result<ShearResult> {
+    opts.validate_for(D, writes)?;
+    let setup = Instant::now();
     // The start: a snapshot, or the initial condition.
     let restart = opts.restart.as_deref().map(read_snapshot).transpose()?;
     let (x0, masses, h, t0, step0, xdot0, schemes) = match &restart {
@@ -318,40 +213,25 @@ pub fn run_shear<const D: usize>(
     let mut resolved = opts.clone();
     resolved.solver.precond = Some(opts.solver.precond_for(D, masses.len()));
     let opts = &resolved;
-    let field: crate::scheme::VelocityField<D> =
-        Arc::new(|x: &[f64; D], _t: f64| shear_velocity(x));
     let mut runs = Vec::new();
     let mut initial_max_abs = f64::NAN;
     for &kind in &schemes {
-        let scheme_cfg = SchemeOptions {
-            kind,
-            velocity: opts.velocity,
-            gradient: opts.gradient,
-            solver: opts.solver,
-        };
-        let mut scheme = Scheme::new(
-            scheme_cfg,
-            domain,
-            kernel,
-            masses.clone(),
-            h.clone(),
-            Some(field.clone()),
-            par,
-        )?;
-        let mut x = x0.clone();
-        let mut v: Vec<f64> = match &restart {
+        let v: Vec<f64> = match &restart {
             Some(s) => s.v.clone(),
-            None => x
+            None => x0
                 .chunks_exact(D)
                 .flat_map(|c| shear_velocity::<D>(&std::array::from_fn(|k| c[k])))
                 .collect(),
         };
-        if let Some(xd) = &xdot0 {
-            scheme.set_particle_velocity(xd)?;
-        } else {
-            scheme.set_particle_velocity(&v)?;
-        }
-        let run = time_loop(opts, &mut scheme, kind, &mut x, &mut v, t0, step0, progress)?;
+        let start = ShearStart {
+            x: x0.clone(),
+            xdot: xdot0.clone().unwrap_or_else(|| v.clone()),
+            v,
+            masses: masses.clone(),
+            h: h.clone(),
+        };
+        let mut stepper = make(opts, kind, &start)?;
+        let run = time_loop::<D>(opts, &mut *stepper, kind, t0, step0, writes, progress)?;
         if let Some(first) = run.times.first() {
             if first.t == 0.0 && initial_max_abs.is_nan() {
                 initial_max_abs = first.max_abs;
@@ -365,7 +245,7 @@ pub fn run_shear<const D: usize>(
         initial_max_abs,
         setup_seconds,
     };
-    if let Some(out) = &opts.out {
+    if let (Some(out), true) = (&opts.out, writes) {
         write_outputs(out, &result)?;
     }
     Ok(result)
@@ -392,16 +272,14 @@ fn is_snapshot_time(opts: &ShearOptions, t: f64) -> bool {
 #[allow(clippy::too_many_arguments)]
 fn time_loop<const D: usize>(
     opts: &ShearOptions,
-    scheme: &mut Scheme<D>,
+    stepper: &mut dyn ShearStepper<D>,
     kind: SchemeKind,
-    x: &mut [f64],
-    v: &mut [f64],
     t0: f64,
     step0: usize,
+    writes: bool,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<ShearRun> {
     let start = Instant::now();
-    let mut integrator = Integrator::new(opts.integrator, x.len(), v.len());
     let mut run = ShearRun {
         scheme: kind,
         times: Vec::new(),
@@ -424,7 +302,9 @@ fn time_loop<const D: usize>(
     let eps = 1e-9 * opts.dt;
     loop {
         // Output at this time: diagnostics, snapshot, figure data.
-        let snap = output(opts, scheme, kind, x, v, t, step).map_err(|e| stopped(t, step, e))?;
+        let snap = stepper
+            .output(opts, kind, t, step)
+            .map_err(|e| stopped(t, step, e))?;
         run.times.push(DensityError::of(t, &snap.rho, 1.0));
         run.output_residual_inf = run.output_residual_inf.max(snap.meta.true_residual_inf);
         let xmax = snap.xdot.iter().fold(0.0f64, |a, b| a.max(b.abs()));
@@ -444,14 +324,16 @@ fn time_loop<const D: usize>(
                 .collect();
             run.figure = Some((pos, snap.rho.clone()));
         }
-        if let Some(out) = &opts.out {
-            if is_snapshot_time(opts, t) {
+        let written = match (&opts.out, writes && is_snapshot_time(opts, t)) {
+            (Some(out), true) => {
                 let csv = out
                     .join("snapshots")
                     .join(format!("{}.csv", snapshot_stem(kind, t)));
-                write_snapshot(&csv, &snap)?;
+                write_snapshot(&csv, &snap)
             }
-        }
+            _ => Ok(()),
+        };
+        stepper.settle(written)?;
         progress(Progress {
             scheme: kind,
             t,
@@ -467,105 +349,22 @@ fn time_loop<const D: usize>(
         while t < target - eps {
             let mut dt = opts.dt;
             if let Some(c) = opts.courant {
-                let hmin = scheme
-                    .smoothing_lengths()
-                    .iter()
-                    .copied()
-                    .fold(f64::MAX, f64::min);
-                dt = crate::integrate::cfl_dt(c, hmin, scheme.particle_velocity(), D, opts.dt)?;
+                dt = stepper.courant_dt(c, opts.dt)?;
             }
             let land = t + dt >= target - eps;
             if land {
                 dt = target - t;
             }
-            integrator
-                .step(scheme, t, dt, x, v)
-                .map_err(|e| stopped(t, step, e))?;
+            stepper.step(t, dt).map_err(|e| stopped(t, step, e))?;
             step += 1;
             run.steps += 1;
             t = if land { target } else { t + dt };
         }
     }
-    run.records = scheme.records().to_vec();
+    run.records = stepper.records();
     run.solves = SolveSummary::of(&run.records);
     run.seconds = start.elapsed().as_secs_f64();
     Ok(run)
-}
-
-/// Evaluates the scheme at the output time (for the mass-conserving scheme a solve, warm
-/// started from the last one: it is the first stage of the next step, which then starts at the
-/// solution) and packs the state with a fresh residual check.
-fn output<const D: usize>(
-    opts: &ShearOptions,
-    scheme: &mut Scheme<D>,
-    kind: SchemeKind,
-    x: &[f64],
-    v: &[f64],
-    t: f64,
-    step: usize,
-) -> Result<Snapshot> {
-    let config = scheme.evaluate_unrecorded(t, x, v)?;
-    let fluid = scheme.fluid_velocity().to_vec();
-    let xdot = scheme.particle_velocity().to_vec();
-    // A fresh matrix-free check of Eq. (1), independent of the strategy the solves used.
-    let check = match kind {
-        SchemeKind::MassConserving => {
-            true_residual(
-                &config,
-                Strategy::OnTheFly,
-                &fluid,
-                &xdot,
-                D,
-                &mut Vec::new(),
-            )?
-            .inf
-        }
-        SchemeKind::Standard => 0.0,
-    };
-    let s = &opts.solver;
-    let snapshot = Snapshot {
-        meta: SnapshotMeta {
-            dimension: D,
-            domain: BoxMeta {
-                lengths: config.domain().lengths().to_vec(),
-                periodic: config.domain().periodic().to_vec(),
-            },
-            kernel: KernelMeta {
-                name: config.kernel().name().into(),
-                support_over_h: config.kernel().support_over_h(),
-            },
-            h: config.particles().h_max(),
-            n: config.len(),
-            time: t,
-            step,
-            scheme: kind.name().into(),
-            integrator: opts.integrator.name().into(),
-            dt: opts.dt,
-            solver: s.solver.name().into(),
-            precond: s.precond_for(D, config.len()).name().into(),
-            tol: s.krylov.rtol,
-            true_residual_inf: check,
-            viscosity: None,
-        },
-        positions: config
-            .particles()
-            .positions()
-            .iter()
-            .flatten()
-            .copied()
-            .collect(),
-        masses: config.particles().masses().to_vec(),
-        h: config.particles().h().to_vec(),
-        rho: config.density().to_vec(),
-        v: match opts.velocity {
-            VelocityMode::Prescribed => fluid,
-            VelocityMode::Evolved => v.to_vec(),
-        },
-        xdot,
-        hydro: None,
-    };
-    scheme.recycle(config);
-    Ok(snapshot)
 }
 
 fn write_outputs(out: &Path, r: &ShearResult) -> Result<()> {

@@ -5,8 +5,11 @@
 //! order into a scratch buffer owned by the workspace, then sum the chunks in order: the same
 //! bits for any thread count, and no allocation per call.
 
+use std::sync::Arc;
+
 use rayon::prelude::*;
 
+use super::reduction::Reduction;
 use crate::par::Par;
 
 /// Rows per reduction chunk (fixed: it defines the summation order).
@@ -18,14 +21,35 @@ pub(crate) struct Reducer {
     partials: Vec<f64>,
     ncols: usize,
     par: Par,
+    /// Completes the sums over other processes' rows (none: this process holds them all).
+    global: Option<Arc<dyn Reduction>>,
 }
 
 impl Reducer {
+    #[cfg(test)]
     pub(crate) fn new(n: usize, ncols: usize, par: Par) -> Self {
+        Self::with_global(n, ncols, par, None)
+    }
+
+    /// A reducer whose sums are completed by `global` (the rows of other processes).
+    pub(crate) fn with_global(
+        n: usize,
+        ncols: usize,
+        par: Par,
+        global: Option<Arc<dyn Reduction>>,
+    ) -> Self {
         Reducer {
             partials: vec![0.0; n.div_ceil(CHUNK_ROWS).max(1) * ncols],
             ncols,
             par,
+            global,
+        }
+    }
+
+    /// Adds the other processes' parts of the sums in `out`.
+    fn complete(&self, out: &mut [f64]) {
+        if let Some(g) = &self.global {
+            g.sum(out);
         }
     }
 
@@ -53,6 +77,7 @@ impl Reducer {
                 out[c] += part[c];
             }
         }
+        self.complete(&mut out[..k]);
     }
 
     /// The CG step in one pass: `x[:, c] += a[c] p[:, c]`, `r[:, c] -= a[c] q[:, c]`, then
@@ -118,6 +143,7 @@ impl Reducer {
                 out[c] += part[c];
             }
         }
+        self.complete(&mut out[..k]);
         out[..k].iter_mut().for_each(|v| *v = v.sqrt());
     }
 

@@ -17,6 +17,7 @@ mod gmres;
 mod minres;
 mod monitor;
 mod options;
+mod reduction;
 mod stats;
 mod tracker;
 mod workspace;
@@ -27,6 +28,7 @@ pub use gmres::gmres;
 pub use minres::minres;
 pub use monitor::{Control, Monitor, Progress};
 pub use options::SolverOptions;
+pub use reduction::Reduction;
 pub use stats::{SolveStats, StopReason};
 pub use workspace::Workspace;
 

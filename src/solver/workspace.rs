@@ -1,6 +1,9 @@
 //! Memory a solver needs, allocated once and reused across solves of the same shape.
 
+use std::sync::Arc;
+
 use super::blas::Reducer;
+use super::reduction::Reduction;
 use crate::par::Par;
 
 /// Blocks and scratch for any method. A solve resizes it only when the shape (N, columns,
@@ -18,19 +21,28 @@ pub struct Workspace {
     pub(crate) packed: [Vec<f64>; 2],
     pub(crate) reducer: Reducer,
     pub(crate) par: Par,
+    /// Completes dot products over the rows of other processes (distributed solves).
+    global: Option<Arc<dyn Reduction>>,
 }
 
 impl Workspace {
     /// An empty workspace; the first solve sizes it.
     pub fn new(par: Par) -> Self {
+        Self::with_reduction(par, None)
+    }
+
+    /// A workspace for a solve whose rows are spread over processes: every dot product and
+    /// norm is completed by `global` (see [`Reduction`]); `None` is [`Workspace::new`].
+    pub fn with_reduction(par: Par, global: Option<Arc<dyn Reduction>>) -> Self {
         Workspace {
             n: 0,
             ncols: 0,
             blocks: Vec::new(),
             basis: Vec::new(),
             packed: [Vec::new(), Vec::new()],
-            reducer: Reducer::new(0, 1, par),
+            reducer: Reducer::with_global(0, 1, par, global.clone()),
             par,
+            global,
         }
     }
 
@@ -40,7 +52,7 @@ impl Workspace {
         if self.n != n || self.ncols != ncols {
             self.blocks.clear();
             self.basis.clear();
-            self.reducer = Reducer::new(n, ncols, self.par);
+            self.reducer = Reducer::with_global(n, ncols, self.par, self.global.clone());
             self.packed = [Vec::new(), Vec::new()];
             self.n = n;
             self.ncols = ncols;

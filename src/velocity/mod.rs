@@ -15,6 +15,8 @@ mod solver;
 
 pub use defaults::{default_preconditioner, IC1_FROM};
 pub use preconditioner::build_preconditioner;
+pub(crate) use residual::relative;
 pub use residual::{residual_of, true_residual, Residual};
 pub use rhs::{residual_weights, symmetric_rhs};
+pub(crate) use solver::merge;
 pub use solver::{VelocitySolver, VelocitySolverOptions};

@@ -108,7 +108,7 @@ pub fn residual_of(
 }
 
 /// r / v for non-negative r and v: 0 for 0 / 0, infinite for r / 0.
-fn relative(r: f64, v: f64) -> f64 {
+pub(crate) fn relative(r: f64, v: f64) -> f64 {
     if v > 0.0 {
         r / v
     } else if r > 0.0 {

@@ -425,7 +425,7 @@ fn measure<const D: usize>(
 }
 
 /// Folds the statistics of an earlier attempt into the latest one.
-fn merge(stats: &mut SolveStats, prev: SolveStats) {
+pub(crate) fn merge(stats: &mut SolveStats, prev: SolveStats) {
     stats.iterations += prev.iterations;
     stats.operator_applications += prev.operator_applications;
     stats.precond_applications += prev.precond_applications;

@@ -18,6 +18,7 @@ mod common;
 mod rng;
 
 mod cli;
+mod distributed;
 mod glass;
 mod gradient;
 mod hydro;

@@ -106,7 +106,8 @@ fn run_hydro(args: &BenchArgs) -> std::result::Result<(), Failure> {
 }
 
 /// Runs the report.
-pub fn run(args: &BenchArgs) -> std::result::Result<(), Failure> {
+pub fn run(args: &BenchArgs, procs: &crate::Processes) -> std::result::Result<(), Failure> {
+    let _ = procs;
     if args.hydro {
         return run_hydro(args);
     }

@@ -19,9 +19,32 @@ mod solve;
 mod solver_args;
 
 use std::process::ExitCode;
+use std::sync::Arc;
 
 use clap::{Parser, Subcommand};
+use lmc_sph::distributed::Comm;
 use lmc_sph::error::Error;
+
+/// The processes of a run: `Some` under `mpirun -n P` with P > 1 (built with the `mpi`
+/// feature), `None` for one process (the one-process code path, whatever the build).
+pub type Processes = Option<Arc<dyn Comm>>;
+
+/// Starts MPI where the build has it; one process needs none of it.
+fn processes() -> Result<Processes, Error> {
+    #[cfg(feature = "mpi")]
+    {
+        let comm = lmc_sph::distributed::MpiComm::init()?;
+        if comm.size() > 1 {
+            return Ok(Some(Arc::new(comm)));
+        }
+    }
+    Ok(None)
+}
+
+/// Whether this process prints and writes (the first of a distributed run, or the only one).
+pub fn speaks(procs: &Processes) -> bool {
+    procs.as_ref().is_none_or(|c| c.rank() == 0)
+}
 
 /// Smoothed particle hydrodynamics with local mass conservation (Imaeda & Inutsuka): the
 /// Eq. (1) averaging operator A xdot = v and its solvers.
@@ -86,16 +109,31 @@ impl From<Error> for Failure {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let procs = match processes() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let result = match cli.command {
         Command::Operator(args) => operator::run(&args),
-        Command::Solve(args) => solve::run(&args),
-        Command::Shear(args) => shear::run(&args),
+        Command::Solve(args) => solve::run(&args, &procs),
+        Command::Shear(args) => shear::run(&args, &procs),
         Command::Sod(args) => sod::run(&args),
         Command::Gresho(args) => gresho::run(&args),
         Command::Ring(args) => ring::run(&args),
         Command::Kh(args) => kh::run(&args),
-        Command::Bench(args) => bench::run(&args),
+        Command::Bench(args) => bench::run(&args, &procs),
     };
+    if !speaks(&procs) {
+        // One message for the run: the first process reports (every process fails alike).
+        return match result {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(Failure::Input(_)) => ExitCode::from(2),
+            Err(Failure::Solver(_)) => ExitCode::from(1),
+        };
+    }
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Input(e)) => {

@@ -38,11 +38,19 @@ fn number(s: &str) -> Result<f64, String> {
     }
 }
 
-/// Parses a particle count (at least 1).
+/// Parses a particle count (at least 1), written as an integer or a whole number in
+/// scientific notation (1e5, 2.5e4).
 pub fn count(s: &str) -> Result<usize, String> {
-    match s.trim().parse::<usize>() {
-        Ok(0) => Err("the particle count must be at least 1".into()),
-        Ok(n) => Ok(n),
-        Err(e) => Err(format!("'{s}' is not a particle count ({e})")),
+    let t = s.trim();
+    let n = match t.parse::<usize>() {
+        Ok(n) => n,
+        Err(e) => match t.parse::<f64>() {
+            Ok(x) if x.fract() == 0.0 && (0.0..9.0e15).contains(&x) => x as usize,
+            _ => return Err(format!("'{s}' is not a particle count ({e})")),
+        },
+    };
+    if n == 0 {
+        return Err("the particle count must be at least 1".into());
     }
+    Ok(n)
 }

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
+use lmc_sph::distributed::{run_shear_distributed, DistributedOptions, Overlap};
 use lmc_sph::gradient::GradientKind;
 use lmc_sph::integrate::IntegratorKind;
 use lmc_sph::prelude::*;
@@ -14,7 +15,7 @@ use lmc_sph::scheme::VelocityMode;
 use crate::configuration::ConfigurationArgs;
 use crate::parse::{named, positive};
 use crate::solver_args::SolverArgs;
-use crate::Failure;
+use crate::{speaks, Failure, Processes};
 
 /// Which schemes to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -75,6 +76,11 @@ pub struct ShearArgs {
     /// Restart one scheme from a snapshot CSV written by an earlier run.
     #[arg(long)]
     pub restart: Option<PathBuf>,
+    /// Under `mpirun -n P`: how far each process's block of the preconditioner reaches
+    /// (none: block Jacobi over processes) [default: additive for cg and minres, restricted
+    /// for gmres and bicgstab].
+    #[arg(long, value_parser = named::<Overlap>())]
+    pub overlap: Option<Overlap>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -109,9 +115,9 @@ pub fn options(args: &ShearArgs) -> ShearOptions {
 }
 
 /// Runs `lmc-sph shear`.
-pub fn run(args: &ShearArgs) -> std::result::Result<(), Failure> {
+pub fn run(args: &ShearArgs, procs: &Processes) -> std::result::Result<(), Failure> {
     let opts = options(args);
-    let bar = if args.quiet {
+    let bar = if args.quiet || !speaks(procs) {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(1000)
@@ -126,12 +132,34 @@ pub fn run(args: &ShearArgs) -> std::result::Result<(), Failure> {
         bar.set_position((1000.0 * p.t / p.t_end) as u64);
         bar.set_message(format!("{:.3}", p.t));
     };
-    let result = args.solve.threads.install(|| match args.configuration.dim {
-        2 => run_shear::<2>(&opts, Par::Rayon, &mut progress),
-        _ => run_shear::<3>(&opts, Par::Rayon, &mut progress),
-    });
+    let dist = DistributedOptions {
+        overlap: args.overlap,
+        ..Default::default()
+    };
+    let result = args
+        .solve
+        .threads
+        .install(|| match (procs, args.configuration.dim) {
+            (None, 2) => run_shear::<2>(&opts, Par::Rayon, &mut progress),
+            (None, _) => run_shear::<3>(&opts, Par::Rayon, &mut progress),
+            (Some(c), 2) => {
+                run_shear_distributed::<2>(&opts, c.clone(), &dist, Par::Rayon, &mut progress)
+            }
+            (Some(c), _) => {
+                run_shear_distributed::<3>(&opts, c.clone(), &dist, Par::Rayon, &mut progress)
+            }
+        });
     bar.finish_and_clear();
     let result = result??;
+    if !speaks(procs) {
+        return Ok(());
+    }
+    if let Some(c) = procs {
+        println!(
+            "{} processes (mpirun), output gathered to process 0",
+            c.size()
+        );
+    }
     print_table(&result);
     println!(
         "wrote {}/summary.json, fig1.png, density_error.png, snapshots/",

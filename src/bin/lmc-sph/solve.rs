@@ -13,7 +13,10 @@ use serde_json::json;
 use crate::configuration::{self, ConfigurationArgs};
 use crate::parse::finite;
 use crate::solver_args::SolverArgs;
-use crate::Failure;
+use crate::{speaks, Failure, Processes};
+use lmc_sph::distributed::{
+    Comm, DistributedOptions, DistributedSolver, LocalSystem, OwnedParticles,
+};
 
 /// The fluid velocity the system is solved for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -90,12 +93,12 @@ struct Run {
 }
 
 /// Runs the subcommand in the dimension asked for.
-pub fn run(args: &SolveArgs) -> std::result::Result<(), Failure> {
+pub fn run(args: &SolveArgs, procs: &Processes) -> std::result::Result<(), Failure> {
     args.solve
         .threads
         .install(|| match args.configuration.dim {
-            2 => run_dim::<2>(args),
-            3 => run_dim::<3>(args),
+            2 => run_dim::<2>(args, procs),
+            3 => run_dim::<3>(args, procs),
             d => Err(Failure::Input(Error::invalid(
                 "dimension",
                 format!("{d} (2 or 3)"),
@@ -116,12 +119,73 @@ fn velocity<const D: usize>(config: &Configuration<D>, field: Field, seed: u64) 
     }
 }
 
+/// This process's part of a distributed solve: its particles and local system.
+type Share<const D: usize> = (std::sync::Arc<dyn Comm>, OwnedParticles<D>, LocalSystem<D>);
+
+/// The configuration spread over the processes (ids: the configuration's indices).
+fn share<const D: usize>(
+    comm: &std::sync::Arc<dyn Comm>,
+    c: &Configuration<D>,
+) -> Result<Share<D>> {
+    let x: Vec<f64> = c
+        .particles()
+        .positions()
+        .iter()
+        .flatten()
+        .copied()
+        .collect();
+    let zeros = vec![0.0; x.len()];
+    let (m, h) = (c.particles().masses(), c.particles().h());
+    let (own, _) =
+        OwnedParticles::<D>::distribute(&**comm, &x, &zeros, &zeros, m, h, c.domain().lengths())?;
+    let local = LocalSystem::build(
+        &**comm,
+        &own,
+        *c.domain(),
+        *c.kernel(),
+        Par::Rayon,
+        DistributedOptions::default().max_halo_ratio,
+    )?;
+    Ok((comm.clone(), own, local))
+}
+
+/// The distributed solve of `v` (whole, replicated) from zero; xdot gathered whole.
+fn solve_shared<const D: usize>(
+    (comm, own, local): &Share<D>,
+    opts: VelocitySolverOptions,
+    v: &[f64],
+    xdot: &mut [f64],
+) -> Result<SolveStats> {
+    let mut solver = DistributedSolver::new(opts, Par::Rayon, comm.clone())?;
+    let vo: Vec<f64> = own
+        .ids
+        .iter()
+        .flat_map(|&i| v[i as usize * D..(i as usize + 1) * D].iter().copied())
+        .collect();
+    let mut xo = vec![0.0; vo.len()];
+    let result = solver.solve(local, &vo, &mut xo, D);
+    let mine: Vec<f64> = own
+        .ids
+        .iter()
+        .enumerate()
+        .flat_map(|(k, &i)| std::iter::once(i as f64).chain(xo[k * D..(k + 1) * D].iter().copied()))
+        .collect();
+    let mut all = Vec::new();
+    comm.all_gather_varcount(&mine, &mut all);
+    for rec in all.chunks_exact(D + 1) {
+        let i = rec[0] as usize;
+        xdot[i * D..(i + 1) * D].copy_from_slice(&rec[1..]);
+    }
+    result
+}
+
 fn solve_pair<const D: usize>(
     config: &Configuration<D>,
     args: &SolveArgs,
     v: &[f64],
     method: SolverKind,
     precond: PrecondKind,
+    shared: Option<&Share<D>>,
 ) -> Result<Run> {
     let opts = VelocitySolverOptions {
         solver: method,
@@ -131,6 +195,12 @@ fn solve_pair<const D: usize>(
     // Invalid options or an unsound pair are input errors, not rows.
     let mut solver = VelocitySolver::new(opts, Par::Rayon)?;
     let mut xdot = vec![0.0; v.len()];
+    // Over processes every method but the direct one (a factorisation of the whole matrix:
+    // it runs on each process's copy of the configuration).
+    let outcome = match shared {
+        Some(s) if method != SolverKind::Direct => solve_shared(s, opts, v, &mut xdot),
+        _ => solver.solve(config, v, &mut xdot, D),
+    };
     let row_of = |s: &SolveStats, reason: String| Row {
         solver: method.name().into(),
         precond: if method == SolverKind::Direct {
@@ -147,7 +217,7 @@ fn solve_pair<const D: usize>(
         true_residual_inf: s.true_residual_inf,
         error: None,
     };
-    Ok(match solver.solve(config, v, &mut xdot, D) {
+    Ok(match outcome {
         Ok(stats) => Run {
             row: row_of(
                 &stats,
@@ -224,7 +294,10 @@ fn print_table<const D: usize>(rows: &[Row], config: &Configuration<D>) {
     }
 }
 
-fn run_dim<const D: usize>(args: &SolveArgs) -> std::result::Result<(), Failure> {
+fn run_dim<const D: usize>(
+    args: &SolveArgs,
+    procs: &Processes,
+) -> std::result::Result<(), Failure> {
     // Check the single pair before building anything.
     let solver = args.solve.solver;
     let single = args
@@ -256,7 +329,16 @@ fn run_dim<const D: usize>(args: &SolveArgs) -> std::result::Result<(), Failure>
         vec![(solver, single)]
     };
 
-    if !args.json {
+    let shared = procs.as_ref().map(|comm| share(comm, c)).transpose()?;
+    let speak = speaks(procs);
+    if !args.json && speak {
+        if let Some(comm) = procs {
+            println!(
+                "{} processes (mpirun): the Krylov solves distributed (each process's block of \
+                 the preconditioner with its halo), the direct one on every process",
+                comm.size()
+            );
+        }
         let (nmin, nmean, nmax) = c.neighbours().count_stats();
         println!(
             "{D}D, N = {}, {} (seed {}), sheared to T = {}, kernel {}, h = {} ({} x spacing), \
@@ -277,10 +359,11 @@ fn run_dim<const D: usize>(args: &SolveArgs) -> std::result::Result<(), Failure>
     }
     let mut runs = Vec::with_capacity(pairs.len());
     for (m, p) in pairs {
-        runs.push(solve_pair(c, args, &v, m, p)?);
+        runs.push(solve_pair(c, args, &v, m, p, shared.as_ref())?);
     }
     let rows: Vec<Row> = runs.iter().map(|r| r.row.clone()).collect();
-    if args.json {
+    if !speak {
+    } else if args.json {
         let text = serde_json::to_string_pretty(&rows)
             .map_err(|e| Failure::Input(Error::invalid("json", e.to_string())))?;
         println!("{text}");
@@ -288,7 +371,7 @@ fn run_dim<const D: usize>(args: &SolveArgs) -> std::result::Result<(), Failure>
         print_table(&rows, c);
     }
 
-    if let Some(dir) = &args.export {
+    if let (Some(dir), true) = (&args.export, speak) {
         // The exported xdot: the single pair's, or with --all the first pair that converged.
         let chosen = runs.iter().position(|r| r.xdot.is_some());
         let xdot = chosen.and_then(|k| runs[k].xdot.clone());

@@ -1,0 +1,333 @@
+//! The Eq. (1) solve over processes: the Krylov methods unchanged, their dot products
+//! completed over the processes ([`CommReduction`]), the operator distributed
+//! ([`DistributedOperator`]), the preconditioner per process (block Jacobi over processes:
+//! each factorises its own block of the matrix, the couplings to other processes' rows
+//! dropped, i.e. additive Schwarz without overlap), and the true residual global.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use super::comm::{agree, max_over_ranks, sum_in_rank_order, Comm, CommReduction};
+use super::local::LocalSystem;
+use super::operator::DistributedOperator;
+use super::schwarz::{Overlap, Schwarz};
+use crate::error::{check_finite, check_len, Error, Result};
+use crate::neighbours::spatial_blocks;
+use crate::operator::{self, CachedWeights, Form, LinearOperator, Strategy};
+use crate::par::Par;
+use crate::precond::{self, PrecondKind, Preconditioner};
+use crate::solver::{krylov, LinearSystem, SolveStats, SolverKind, Workspace};
+use crate::velocity::{merge, relative, Residual, VelocitySolverOptions};
+
+/// Solves A xdot = v for the own rows of a [`LocalSystem`], configuration after
+/// configuration, keeping its workspace. Every call is collective.
+#[derive(Debug)]
+pub struct DistributedSolver {
+    opts: VelocitySolverOptions,
+    par: Par,
+    comm: Arc<dyn Comm>,
+    ws: Workspace,
+    last_shift: Option<f64>,
+    overlap: Overlap,
+    rhs: Vec<f64>,
+    weights: Vec<f64>,
+    check: Vec<f64>,
+}
+
+impl DistributedSolver {
+    /// A solver with the options of the one-process [`VelocitySolver`](crate::velocity::VelocitySolver).
+    /// Errors: the direct method (it needs the whole matrix on one process), or options the
+    /// one-process solver refuses.
+    pub fn new(opts: VelocitySolverOptions, par: Par, comm: Arc<dyn Comm>) -> Result<Self> {
+        crate::velocity::VelocitySolver::new(opts, par)?;
+        if opts.solver == SolverKind::Direct {
+            return Err(Error::invalid(
+                "solver",
+                "the direct method does not run distributed: use cg, gmres, minres or bicgstab",
+            ));
+        }
+        let reduction: Arc<dyn crate::solver::Reduction> = Arc::new(CommReduction(comm.clone()));
+        Ok(DistributedSolver {
+            opts,
+            par,
+            ws: Workspace::with_reduction(par, Some(reduction)),
+            comm,
+            last_shift: None,
+            overlap: Overlap::default_for(opts.solver),
+            rhs: Vec::new(),
+            weights: Vec::new(),
+            check: Vec::new(),
+        })
+    }
+
+    /// The options.
+    pub fn options(&self) -> &VelocitySolverOptions {
+        &self.opts
+    }
+
+    /// How far each process's block of the preconditioner reaches ([`Overlap::default_for`]
+    /// the solver by default).
+    pub fn set_overlap(&mut self, overlap: Overlap) {
+        self.overlap = overlap;
+    }
+
+    /// The overlap in use.
+    pub fn overlap(&self) -> Overlap {
+        self.overlap
+    }
+
+    /// Solves for the own rows (`v`, `xdot`: own particles × `ncols`), from the values in
+    /// `xdot`. The statistics are global (iterations of the one solve, residuals over all
+    /// rows) and the same on every process; so is the outcome.
+    pub fn solve<const D: usize>(
+        &mut self,
+        local: &LocalSystem<D>,
+        v: &[f64],
+        xdot: &mut [f64],
+        ncols: usize,
+    ) -> Result<SolveStats> {
+        let comm = self.comm.clone();
+        let comm = &*comm;
+        let checked = (|| {
+            let n = local.own_len();
+            check_len("fluid velocity", n * ncols, v.len())?;
+            check_len("particle velocity", n * ncols, xdot.len())?;
+            check_finite("fluid velocity", v)?;
+            check_finite("initial particle velocity", xdot)
+        })();
+        agree(comm, checked)?;
+        let form = self.opts.solver.form();
+        let setup_start = Instant::now();
+        let kind = self.opts.precond_for(D, local.n_global);
+        let weights = CachedWeights::new(&local.config, form);
+        let pc = agree(comm, self.preconditioner(local, &weights, kind, comm))?;
+        self.last_shift = pc.diagonal_shift();
+        let setup = setup_start.elapsed().as_secs_f64();
+        self.prepare_rhs(local, v, ncols, form);
+        let other;
+        let inner: &dyn LinearOperator = if self.opts.strategy == Strategy::CachedWeights {
+            &weights
+        } else {
+            other = agree(
+                comm,
+                operator::build(&local.config, self.opts.strategy, form),
+            )?;
+            &*other
+        };
+        let op = DistributedOperator::new(local, inner, comm);
+        let sys = LinearSystem {
+            op: &op,
+            b: &self.rhs,
+            ncols,
+            weights: (form == Form::Symmetric).then_some(&self.weights[..]),
+        };
+        // The retry of the one-process solver: tighten when the fresh check misses by a hair.
+        let mut opts = self.opts.krylov;
+        let mut total: Option<SolveStats> = None;
+        let mut attempts = 0;
+        let check_strategy = match self.opts.strategy {
+            Strategy::CachedWeights => Strategy::CachedNeighbours,
+            s => s,
+        };
+        let check_op = agree(
+            comm,
+            operator::build(&local.config, check_strategy, Form::Average),
+        )?;
+        let check = DistributedOperator::new(local, &*check_op, comm);
+        loop {
+            let result = krylov(
+                self.opts.solver,
+                &sys,
+                &*pc,
+                xdot,
+                &opts,
+                &mut self.ws,
+                None,
+            );
+            // Non-finite values found on one process only must stop every process.
+            let mut result = match agree(comm, result.as_ref().map(|_| ()).map_err(clone_kind)) {
+                Ok(()) => result,
+                Err(e) if result.is_ok() => Err(e),
+                Err(_) => result,
+            };
+            attempts += 1;
+            let ok = result.is_ok();
+            let stats = match &mut result {
+                Ok(s) => s,
+                Err(Error::Solver { stats, .. }) => stats.as_mut(),
+                Err(_) => return result,
+            };
+            if let Some(prev) = total.take() {
+                merge(stats, prev);
+            }
+            stats.setup_seconds = setup;
+            let r = global_residual(comm, &check, v, xdot, ncols, &mut self.check);
+            stats.operator_applications += 1;
+            (stats.true_residual, stats.true_residual_inf) = r.pick(self.opts.krylov.joint);
+            let tol = self.opts.krylov.rtol;
+            let worst = stats.true_residual.max(stats.true_residual_inf);
+            let retry =
+                ok && worst > tol && attempts < 4 && stats.iterations < self.opts.krylov.max_iter;
+            if !retry {
+                return result;
+            }
+            opts.rtol = (stats.true_residual.min(opts.rtol) * 0.5 * tol / worst).max(f64::EPSILON);
+            opts.max_iter = self.opts.krylov.max_iter - stats.iterations;
+            total = result.ok();
+        }
+    }
+
+    /// This process's block of the preconditioner: `kind` built from the own rows and
+    /// columns of the assembled matrix.
+    fn preconditioner<'a, const D: usize>(
+        &self,
+        local: &'a LocalSystem<D>,
+        weights: &CachedWeights,
+        kind: PrecondKind,
+        comm: &'a dyn Comm,
+    ) -> Result<Box<dyn Preconditioner + 'a>> {
+        if kind == PrecondKind::None {
+            return Ok(Box::new(precond::Identity));
+        }
+        // A diagonal needs no overlap: without one it is the one-process Jacobi exactly.
+        let overlap =
+            self.overlap != Overlap::None && comm.size() > 1 && kind != PrecondKind::Jacobi;
+        let all: Vec<u32> = (0..local.config.len() as u32).collect();
+        let rows = if overlap { &all } else { &local.own_slot };
+        let block = own_block(weights, rows);
+        let blocks = (kind == PrecondKind::BlockJacobi).then(|| {
+            let pos: Vec<[f64; D]> = rows
+                .iter()
+                .map(|&s| local.config.particles().positions()[s as usize])
+                .collect();
+            spatial_blocks(
+                &pos,
+                local.config.domain(),
+                self.opts.precond_options.block_size,
+            )
+        });
+        let mut options = self.opts.precond_options;
+        options.ic_shift_hint = options.ic_shift_hint.or(self.last_shift);
+        let pc = precond::build(
+            kind,
+            &block,
+            weights.form() == Form::Symmetric,
+            blocks,
+            &options,
+            self.par,
+        )?;
+        Ok(if overlap {
+            Box::new(Schwarz::new(
+                local,
+                pc,
+                comm,
+                self.overlap == Overlap::Additive,
+            ))
+        } else {
+            pc
+        })
+    }
+
+    fn prepare_rhs<const D: usize>(
+        &mut self,
+        local: &LocalSystem<D>,
+        v: &[f64],
+        k: usize,
+        form: Form,
+    ) {
+        let (m, rho) = (local.config.particles().masses(), local.config.density());
+        self.rhs.resize(v.len(), 0.0);
+        self.weights.clear();
+        for (i, &s) in local.own_slot.iter().enumerate() {
+            let s = s as usize;
+            let scale = match form {
+                Form::Symmetric => m[s] * rho[s],
+                Form::Average => 1.0,
+            };
+            for c in 0..k {
+                self.rhs[i * k + c] = match form {
+                    Form::Symmetric => scale * v[i * k + c],
+                    Form::Average => v[i * k + c],
+                };
+            }
+            self.weights.push(1.0 / (m[s] * rho[s]));
+        }
+    }
+}
+
+/// An error of the same kind, for the agreement (solver errors carry their statistics).
+fn clone_kind(e: &Error) -> Error {
+    Error::invalid("solve", e.to_string())
+}
+
+/// The rows and columns `own_slot` of the local matrix, renumbered in that order.
+fn own_block(weights: &CachedWeights, own_slot: &[u32]) -> sprs::CsMat<f64> {
+    let full = weights.to_csr();
+    let mut own_of = vec![u32::MAX; full.rows()];
+    for (k, &s) in own_slot.iter().enumerate() {
+        own_of[s as usize] = k as u32;
+    }
+    let (mut indptr, mut indices, mut data) = (vec![0usize], Vec::new(), Vec::new());
+    for &s in own_slot {
+        let row = full.outer_view(s as usize).expect("a row of the matrix");
+        for (j, &w) in row.iter() {
+            let k = own_of[j];
+            if k != u32::MAX {
+                indices.push(k as usize);
+                data.push(w);
+            }
+        }
+        indptr.push(indices.len());
+    }
+    let n = own_slot.len();
+    sprs::CsMat::new((n, n), indptr, indices, data)
+}
+
+/// ||v − A xdot|| / ||v|| over all rows (2-norm and max norm, per column and joint), as
+/// [`crate::velocity::residual_of`] computes it on one process (the sums completed in rank
+/// order, the maxima exact).
+pub(crate) fn global_residual(
+    comm: &dyn Comm,
+    a: &dyn LinearOperator,
+    v: &[f64],
+    xdot: &[f64],
+    k: usize,
+    scratch: &mut Vec<f64>,
+) -> Residual {
+    let n = a.nrows();
+    scratch.resize(n * k, 0.0);
+    a.apply(xdot, scratch, k);
+    for (e, vv) in scratch.iter_mut().zip(v) {
+        *e = vv - *e;
+    }
+    let mut sums = vec![0.0; 2 * k];
+    let mut maxima = vec![0.0f64; 2 * k];
+    for c in 0..k {
+        for i in 0..n {
+            let (r, vv) = (scratch[i * k + c], v[i * k + c]);
+            sums[2 * c] += r * r;
+            sums[2 * c + 1] += vv * vv;
+            maxima[2 * c] = maxima[2 * c].max(r.abs());
+            maxima[2 * c + 1] = maxima[2 * c + 1].max(vv.abs());
+        }
+    }
+    sum_in_rank_order(comm, &mut sums);
+    max_over_ranks(comm, &mut maxima);
+    let mut out = Residual::default();
+    let (mut rn_max, mut vn_max, mut ri_max, mut vi_max) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for c in 0..k {
+        let (rn, vn, ri, vi) = (
+            sums[2 * c],
+            sums[2 * c + 1],
+            maxima[2 * c],
+            maxima[2 * c + 1],
+        );
+        out.two = out.two.max(relative(rn, vn).sqrt());
+        out.inf = out.inf.max(relative(ri, vi));
+        (rn_max, vn_max) = (rn_max.max(rn), vn_max.max(vn));
+        (ri_max, vi_max) = (ri_max.max(ri), vi_max.max(vi));
+    }
+    out.two_joint = relative(rn_max, vn_max).sqrt();
+    out.inf_joint = relative(ri_max, vi_max);
+    out
+}
