@@ -1,12 +1,12 @@
 //! The halo: the particles of other processes within the kernel's reach of this process's
 //! own, and the exchange of values at them.
 //!
-//! Every process publishes the bounding box of its particles (one all-gather); each sends to
-//! every other process the particles within `reach` of that process's box (periodic images
-//! by the minimum image, axis by axis), with their ids, positions, masses and smoothing
-//! lengths (one personalised exchange, once per configuration). The halo is a superset of
-//! the neighbours the other processes' rows need: a neighbour of any point of a box is within
-//! reach of the box. Afterwards each operator application exchanges only values, with
+//! Over the box lies a grid of cells at least `reach` wide. Every process publishes the cells
+//! its particles occupy (one all-gather); each sends to every other process the particles in
+//! cells next to (or in) one that process occupies, with their ids, positions, masses and
+//! smoothing lengths (one personalised exchange, once per configuration). The halo is a
+//! superset of the neighbours the other processes' rows need: a particle within reach of
+//! another lies in its cell or an adjacent one (periodic axes wrap). Afterwards each operator application exchanges only values, with
 //! non-blocking messages between the processes that share a boundary.
 
 use super::comm::Comm;
@@ -36,24 +36,80 @@ pub struct Halo<const D: usize> {
     recvs: Vec<(usize, usize)>,
 }
 
-/// The squared minimum-image distance from `x` to the box `[lo, hi]`.
-fn distance_sq_to_box<const D: usize>(
-    domain: &Domain<D>,
-    x: &[f64],
-    lo: &[f64],
-    hi: &[f64],
-) -> f64 {
-    let mut d2 = 0.0;
-    for k in 0..D {
-        let gap = |p: f64| (lo[k] - p).max(p - hi[k]).max(0.0);
-        let mut g = gap(x[k]);
-        if domain.periodic()[k] {
-            let l = domain.lengths()[k];
-            g = g.min(gap(x[k] + l)).min(gap(x[k] - l));
+/// A grid over the box of cells at least `reach` wide on every axis (wrapping on periodic
+/// axes, edge cells taking what lies beyond on the others).
+struct CellGrid<const D: usize> {
+    cells: [u64; D],
+    width: [f64; D],
+    periodic: [bool; D],
+}
+
+impl<const D: usize> CellGrid<D> {
+    fn new(domain: &Domain<D>, reach: f64) -> Self {
+        let l = domain.lengths();
+        let cells: [u64; D] =
+            std::array::from_fn(|k| ((l[k] / reach).floor() as u64).clamp(1, 1 << 20));
+        CellGrid {
+            cells,
+            width: std::array::from_fn(|k| l[k] / cells[k] as f64),
+            periodic: *domain.periodic(),
         }
-        d2 += g * g;
     }
-    d2
+
+    fn coords(&self, cell: u64) -> [u64; D] {
+        let mut rest = cell;
+        std::array::from_fn(|k| {
+            let c = rest % self.cells[k];
+            rest /= self.cells[k];
+            c
+        })
+    }
+
+    fn index(&self, q: &[u64; D]) -> u64 {
+        (0..D).rev().fold(0, |acc, k| acc * self.cells[k] + q[k])
+    }
+
+    /// The cell of a position (wrapped on periodic axes, clamped on the others).
+    fn cell(&self, x: &[f64]) -> u64 {
+        let q: [u64; D] = std::array::from_fn(|k| {
+            let c = (x[k] / self.width[k]).floor() as i64;
+            let n = self.cells[k] as i64;
+            if self.periodic[k] {
+                c.rem_euclid(n) as u64
+            } else {
+                c.clamp(0, n - 1) as u64
+            }
+        });
+        self.index(&q)
+    }
+
+    /// Calls `f` for the cell and each adjacent one (3^D, fewer at the edges of a
+    /// non-periodic axis; repeats where a periodic axis has fewer than 3 cells).
+    fn for_each_adjacent(&self, cell: u64, mut f: impl FnMut(u64)) {
+        let q = self.coords(cell);
+        for m in 0..3usize.pow(D as u32) {
+            let mut r = [0u64; D];
+            let mut m = m;
+            let mut inside = true;
+            for k in 0..D {
+                let step = (m % 3) as i64 - 1;
+                m /= 3;
+                let n = self.cells[k] as i64;
+                let c = q[k] as i64 + step;
+                r[k] = if self.periodic[k] {
+                    c.rem_euclid(n) as u64
+                } else if (0..n).contains(&c) {
+                    c as u64
+                } else {
+                    inside = false;
+                    0
+                };
+            }
+            if inside {
+                f(self.index(&r));
+            }
+        }
+    }
 }
 
 impl<const D: usize> Halo<D> {
@@ -69,28 +125,45 @@ impl<const D: usize> Halo<D> {
         if own.is_empty() {
             return Err(Error::Empty);
         }
-        let mut bounds = vec![f64::INFINITY; D];
-        bounds.extend(std::iter::repeat_n(f64::NEG_INFINITY, D));
-        for x in own.x.chunks_exact(D) {
-            for k in 0..D {
-                bounds[k] = bounds[k].min(x[k]);
-                bounds[D + k] = bounds[D + k].max(x[k]);
+        // A grid of cells no smaller than the reach: a neighbour of a particle lies in its
+        // cell or an adjacent one. Every process publishes the cells it occupies; a
+        // particle goes to every other process occupying a cell next to its own.
+        let grid = CellGrid::new(domain, reach);
+        let mut mine: Vec<u64> = own.x.chunks_exact(D).map(|x| grid.cell(x)).collect();
+        let cells_of_own = mine.clone();
+        mine.sort_unstable();
+        mine.dedup();
+        let send: Vec<f64> = mine.iter().map(|&c| c as f64).collect();
+        let mut all = Vec::new();
+        let counts = comm.all_gather_varcount(&send, &mut all);
+        let mut owners: std::collections::HashMap<u64, Vec<usize>> = Default::default();
+        let mut at = 0;
+        for (q, &c) in counts.iter().enumerate() {
+            if q != me {
+                for &cell in &all[at..at + c] {
+                    owners.entry(cell as u64).or_default().push(q);
+                }
+            }
+            at += c;
+        }
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); p];
+        let mut near = Vec::new();
+        for (i, &cell) in cells_of_own.iter().enumerate() {
+            near.clear();
+            grid.for_each_adjacent(cell, |c| {
+                if let Some(qs) = owners.get(&c) {
+                    near.extend_from_slice(qs);
+                }
+            });
+            near.sort_unstable();
+            near.dedup();
+            for &q in &near {
+                lists[q].push(i as u32);
             }
         }
-        let mut all = vec![0.0; 2 * D * p];
-        comm.all_gather(&bounds, &mut all);
-        // A margin of round-off on the reach: a superset is harmless, a missed pair is not.
-        let r2 = reach * reach * (1.0 + 1e-9);
         let mut sends = Vec::new();
         let mut messages = vec![Vec::new(); p];
-        for q in (0..p).filter(|&q| q != me) {
-            let b = &all[2 * D * q..2 * D * (q + 1)];
-            let list: Vec<u32> = (0..own.len())
-                .filter(|&i| {
-                    distance_sq_to_box(domain, &own.x[i * D..(i + 1) * D], &b[..D], &b[D..]) <= r2
-                })
-                .map(|i| i as u32)
-                .collect();
+        for (q, list) in lists.into_iter().enumerate() {
             if list.is_empty() {
                 continue;
             }

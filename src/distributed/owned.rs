@@ -1,9 +1,10 @@
 //! The particles a process owns, with their global ids, and their migration to the process
 //! that owns their new place on the curve.
 
-use super::comm::Comm;
+use super::comm::{agree, Comm};
 use super::decomposition::{keys_of, Decomposition};
 use crate::error::{check_len, Error, Result};
+use crate::geometry::Domain;
 
 /// The particles one process owns: global ids (their index in the one-process run) in
 /// increasing order, positions, fluid and particle velocities (flat, N × D), masses and
@@ -56,9 +57,10 @@ impl<const D: usize> OwnedParticles<D> {
     }
 
     /// This process's share of a whole particle set (flat arrays of every particle, the same
-    /// on every process; ids are the indices): an equal slice of ids first, then the curve
-    /// cut into ranges of equal count and every particle sent to its range's process.
-    /// Collective. Errors, on every process: more processes than particles, bad arrays.
+    /// on every process; ids are the indices): an equal slice of ids first, its positions
+    /// wrapped into the box, then the curve cut into ranges of equal count and every particle
+    /// sent to its range's process. Collective. Errors, on every process: more processes than
+    /// particles, bad arrays, a position that cannot be wrapped.
     pub fn distribute(
         comm: &dyn Comm,
         x: &[f64],
@@ -66,8 +68,9 @@ impl<const D: usize> OwnedParticles<D> {
         xdot: &[f64],
         m: &[f64],
         h: &[f64],
-        lengths: &[f64; D],
+        domain: &Domain<D>,
     ) -> Result<(Self, Decomposition)> {
+        let lengths = domain.lengths();
         let (p, r, n) = (comm.size(), comm.rank(), m.len());
         if p > n {
             return Err(Error::invalid(
@@ -76,6 +79,23 @@ impl<const D: usize> OwnedParticles<D> {
             ));
         }
         let mut own = Self::slice_of(r * n / p..(r + 1) * n / p, x, v, xdot, m, h)?;
+        let wrapped = (|| {
+            for (index, p) in own.x.chunks_exact_mut(D).enumerate() {
+                for (axis, c) in p.iter_mut().enumerate() {
+                    let value = *c;
+                    *c = domain
+                        .wrap_coordinate(axis, value)
+                        .ok_or(Error::CannotWrap {
+                            index,
+                            axis,
+                            value,
+                            length: lengths[axis],
+                        })?;
+                }
+            }
+            Ok(())
+        })();
+        agree(comm, wrapped)?;
         let keys = keys_of::<D>(&own.x, lengths)?;
         let decomposition = Decomposition::balanced(comm, &keys, D)?;
         own.migrate(comm, &decomposition, lengths)?;
@@ -100,7 +120,8 @@ impl<const D: usize> OwnedParticles<D> {
             .collect()
     }
 
-    /// Sends every particle whose key `decomposition` gives to another process there, in one
+    /// Sends every particle whose key `decomposition` gives to another process there (the
+    /// positions in the box: wrapped, as the integrators' projection leaves them), in one
     /// exchange, and receives those that come here; the result is sorted by id again.
     /// Returns the number of particles that left. Collective.
     pub fn migrate(

@@ -131,7 +131,7 @@ impl<const D: usize> DistributedStepper<D> {
             &start.xdot,
             &start.masses,
             &start.h,
-            domain.lengths(),
+            &domain,
         )?;
         let solver = match kind {
             SchemeKind::MassConserving => {

@@ -70,7 +70,7 @@ fn share<const D: usize>(
         &zeros,
         config.particles().masses(),
         config.particles().h(),
-        config.domain().lengths(),
+        config.domain(),
     )
     .unwrap();
     let local = LocalSystem::build(

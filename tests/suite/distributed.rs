@@ -32,8 +32,16 @@ fn one_process(c: &Configuration<2>) -> (OwnedParticles<2>, LocalSystem<2>) {
         .collect();
     let zeros = vec![0.0; x.len()];
     let (m, h) = (c.particles().masses(), c.particles().h());
-    let (own, d) =
-        OwnedParticles::<2>::distribute(&SelfComm, &x, &zeros, &zeros, m, h, &[1.0, 1.0]).unwrap();
+    let (own, d) = OwnedParticles::<2>::distribute(
+        &SelfComm,
+        &x,
+        &zeros,
+        &zeros,
+        m,
+        h,
+        &Domain::periodic_unit(),
+    )
+    .unwrap();
     assert_eq!(d.size(), 1);
     let local =
         LocalSystem::build(&SelfComm, &own, *c.domain(), *c.kernel(), Par::Rayon, 4.0).unwrap();

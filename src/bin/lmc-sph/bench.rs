@@ -43,6 +43,11 @@ pub struct BenchArgs {
     /// Also write the measurements as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// The distributed mass-conserving evaluation per process (2D, the first of --n, 1e6 by
+    /// default): halo, exchange, all-reduce and solve, as a markdown table into --out. Run
+    /// alone for P = 1 or under `mpirun -n P` (built with the `mpi` feature).
+    #[arg(long)]
+    pub mpi: bool,
     /// Only the hydrodynamic step of both schemes (2D; --n, default 1e5,1e6; at the most
     /// threads of --threads), as a markdown table into --out.
     #[arg(long)]
@@ -106,8 +111,7 @@ fn run_hydro(args: &BenchArgs) -> std::result::Result<(), Failure> {
 }
 
 /// Runs the report.
-pub fn run(args: &BenchArgs, procs: &crate::Processes) -> std::result::Result<(), Failure> {
-    let _ = procs;
+pub fn run(args: &BenchArgs) -> std::result::Result<(), Failure> {
     if args.hydro {
         return run_hydro(args);
     }

@@ -5,6 +5,7 @@
 //! There is no physics here: every number comes from the library.
 
 mod bench;
+mod bench_mpi;
 mod configuration;
 mod gresho;
 mod hydro_args;
@@ -124,7 +125,8 @@ fn main() -> ExitCode {
         Command::Gresho(args) => gresho::run(&args),
         Command::Ring(args) => ring::run(&args),
         Command::Kh(args) => kh::run(&args),
-        Command::Bench(args) => bench::run(&args, &procs),
+        Command::Bench(args) if args.mpi => bench_mpi::run(&args, &procs),
+        Command::Bench(args) => bench::run(&args),
     };
     if !speaks(&procs) {
         // One message for the run: the first process reports (every process fails alike).

@@ -136,8 +136,7 @@ fn share<const D: usize>(
         .collect();
     let zeros = vec![0.0; x.len()];
     let (m, h) = (c.particles().masses(), c.particles().h());
-    let (own, _) =
-        OwnedParticles::<D>::distribute(&**comm, &x, &zeros, &zeros, m, h, c.domain().lengths())?;
+    let (own, _) = OwnedParticles::<D>::distribute(&**comm, &x, &zeros, &zeros, m, h, c.domain())?;
     let local = LocalSystem::build(
         &**comm,
         &own,
