@@ -41,31 +41,29 @@ fn main() {
     }
 }
 
-/// A sheared perturbed lattice: the ill-conditioned configurations the solves meet.
-fn whole<const D: usize>(n: usize, kernel: KernelKind, h_factor: f64) -> Configuration<D> {
+/// A perturbed lattice sheared to `t`: the ill-conditioned configurations the solves meet. With it
+/// the positions as the shear map left them (not wrapped into the box: `distribute` must).
+fn whole<const D: usize>(n: usize, kernel: KernelKind, t: f64) -> (Configuration<D>, Vec<f64>) {
     let mut pos = arrange::<D>(Arrangement::Perturbed, n, 3).unwrap();
-    shear_map(&mut pos, 0.3).unwrap();
-    let p = unit_box_particles(pos, h_factor).unwrap();
+    shear_map(&mut pos, t).unwrap();
+    let raw: Vec<f64> = pos.iter().flatten().copied().collect();
+    let p = unit_box_particles(pos, 1.0).unwrap();
     let k = Kernel::new(kernel, D).unwrap();
-    Configuration::new(p, Domain::periodic_unit(), k, Par::Rayon).unwrap()
+    (
+        Configuration::new(p, Domain::periodic_unit(), k, Par::Rayon).unwrap(),
+        raw,
+    )
 }
 
 /// This process's share of `config` and its local system.
 fn share<const D: usize>(
     comm: &Arc<dyn Comm>,
-    config: &Configuration<D>,
+    (config, x): &(Configuration<D>, Vec<f64>),
 ) -> (OwnedParticles<D>, LocalSystem<D>) {
-    let x: Vec<f64> = config
-        .particles()
-        .positions()
-        .iter()
-        .flatten()
-        .copied()
-        .collect();
     let zeros = vec![0.0; x.len()];
     let (own, _) = OwnedParticles::<D>::distribute(
         &**comm,
-        &x,
+        x,
         &zeros,
         &zeros,
         config.particles().masses(),
@@ -93,8 +91,9 @@ fn values(ids: impl Iterator<Item = u64>, k: usize) -> Vec<f64> {
 
 fn operator_rows(comm: &Arc<dyn Comm>) {
     fn check<const D: usize>(comm: &Arc<dyn Comm>, n: usize, kernel: KernelKind) {
-        let config = whole::<D>(n, kernel, 1.0);
-        let (own, local) = share(comm, &config);
+        let made = whole::<D>(n, kernel, 1.0); // sheared to T = 1: far outside the box
+        let (own, local) = share(comm, &made);
+        let config = &made.0;
         for form in [Form::Average, Form::Symmetric] {
             for strategy in [
                 Strategy::CachedWeights,
@@ -144,14 +143,15 @@ fn operator_rows(comm: &Arc<dyn Comm>) {
 fn solve(comm: &Arc<dyn Comm>) {
     use lmc_sph::solver::SolverKind::{Cg, Gmres, Minres};
     let n = 3000;
-    let config = whole::<2>(n, KernelKind::Gaussian, 1.0);
+    let made = whole::<2>(n, KernelKind::Gaussian, 0.3);
+    let config = &made.0;
     let v: Vec<f64> = config
         .particles()
         .positions()
         .iter()
         .flat_map(shear_velocity)
         .collect();
-    let (own, local) = share(comm, &config);
+    let (own, local) = share(comm, &made);
     for (method, pc) in [
         (Cg, PrecondKind::Jacobi),
         (Cg, PrecondKind::Ic0),
