@@ -101,7 +101,7 @@ fn operator_rows(comm: &Arc<dyn Comm>) {
                 Strategy::OnTheFly,
             ] {
                 let k = 2;
-                let global = operator::build(&config, strategy, form).unwrap();
+                let global = operator::build(config, strategy, form).unwrap();
                 let x = values(0..n as u64, k);
                 let mut y = vec![0.0; x.len()];
                 global.apply(&x, &mut y, k);
@@ -166,7 +166,7 @@ fn solve(comm: &Arc<dyn Comm>) {
         };
         let mut one = VelocitySolver::new(opts, Par::Rayon).unwrap();
         let mut xdot = v.clone();
-        let reference = one.solve(&config, &v, &mut xdot, 2).unwrap();
+        let reference = one.solve(config, &v, &mut xdot, 2).unwrap();
         let mut dist = DistributedSolver::new(opts, Par::Rayon, comm.clone()).unwrap();
         let vo: Vec<f64> = own
             .ids
