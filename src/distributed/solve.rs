@@ -144,12 +144,26 @@ impl DistributedSolver {
                 &mut self.ws,
                 None,
             );
-            // Non-finite values found on one process only must stop every process.
-            let mut result = match agree(comm, result.as_ref().map(|_| ()).map_err(clone_kind)) {
-                Ok(()) => result,
-                Err(e) if result.is_ok() => Err(e),
-                Err(_) => result,
+            // The methods decide on global sums, so every process stops alike; only a
+            // non-finite value found in one process's rows can make outcomes differ. Then
+            // every process stops here with an error (the check below is collective).
+            let outcome = match &result {
+                Ok(_) => 0.0,
+                Err(Error::Solver { .. }) => 1.0,
+                Err(_) => 2.0,
             };
+            let mut all = vec![0.0; comm.size()];
+            comm.all_gather(&[outcome], &mut all);
+            if all.iter().any(|&o| o != all[0]) {
+                return match result {
+                    Err(e) => Err(e),
+                    Ok(_) => Err(Error::Distributed {
+                        rank: all.iter().position(|&o| o != 0.0).unwrap_or(0),
+                        message: "the solve stopped there (non-finite values in its rows)".into(),
+                    }),
+                };
+            }
+            let mut result = result;
             attempts += 1;
             let ok = result.is_ok();
             let stats = match &mut result {
@@ -253,11 +267,6 @@ impl DistributedSolver {
             self.weights.push(1.0 / (m[s] * rho[s]));
         }
     }
-}
-
-/// An error of the same kind, for the agreement (solver errors carry their statistics).
-fn clone_kind(e: &Error) -> Error {
-    Error::invalid("solve", e.to_string())
 }
 
 /// The rows and columns `own_slot` of the local matrix, renumbered in that order.
