@@ -17,7 +17,7 @@ use crate::operator::{self, CachedWeights, Form, LinearOperator, Strategy};
 use crate::par::Par;
 use crate::precond::{self, PrecondKind, Preconditioner};
 use crate::solver::{krylov, LinearSystem, SolveStats, SolverKind, Workspace};
-use crate::velocity::{merge, relative, Residual, VelocitySolverOptions};
+use crate::velocity::{merge, residual_sums, Residual, VelocitySolverOptions};
 
 /// Solves A xdot = v for the own rows of a [`LocalSystem`], configuration after
 /// configuration, keeping its workspace. Every call is collective.
@@ -309,34 +309,8 @@ pub(crate) fn global_residual(
     for (e, vv) in scratch.iter_mut().zip(v) {
         *e = vv - *e;
     }
-    let mut sums = vec![0.0; 2 * k];
-    let mut maxima = vec![0.0f64; 2 * k];
-    for c in 0..k {
-        for i in 0..n {
-            let (r, vv) = (scratch[i * k + c], v[i * k + c]);
-            sums[2 * c] += r * r;
-            sums[2 * c + 1] += vv * vv;
-            maxima[2 * c] = maxima[2 * c].max(r.abs());
-            maxima[2 * c + 1] = maxima[2 * c + 1].max(vv.abs());
-        }
-    }
+    let (mut sums, mut maxima) = residual_sums(scratch, v, k);
     sum_in_rank_order(comm, &mut sums);
     max_over_ranks(comm, &mut maxima);
-    let mut out = Residual::default();
-    let (mut rn_max, mut vn_max, mut ri_max, mut vi_max) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-    for c in 0..k {
-        let (rn, vn, ri, vi) = (
-            sums[2 * c],
-            sums[2 * c + 1],
-            maxima[2 * c],
-            maxima[2 * c + 1],
-        );
-        out.two = out.two.max(relative(rn, vn).sqrt());
-        out.inf = out.inf.max(relative(ri, vi));
-        (rn_max, vn_max) = (rn_max.max(rn), vn_max.max(vn));
-        (ri_max, vi_max) = (ri_max.max(ri), vi_max.max(vi));
-    }
-    out.two_joint = relative(rn_max, vn_max).sqrt();
-    out.inf_joint = relative(ri_max, vi_max);
-    out
+    Residual::from_sums(&sums, &maxima)
 }

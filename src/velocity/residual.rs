@@ -85,30 +85,53 @@ pub fn residual_of(
             *e = v[i * k + c] - *e;
         }
     });
-    let mut out = Residual::default();
-    let (mut rn_max, mut vn_max, mut ri_max, mut vi_max) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let (sums, maxima) = residual_sums(scratch, v, k);
+    Residual::from_sums(&sums, &maxima)
+}
+
+/// Per column c of the residual block `r` (N x k) and of `v`: `sums[2c..2c + 2]` =
+/// (sum r^2, sum v^2) and `maxima[2c..2c + 2]` = (max |r|, max |v|), each in row order. The
+/// parts a [`Residual`] is made of; a distributed solve completes them over processes.
+pub(crate) fn residual_sums(r: &[f64], v: &[f64], k: usize) -> (Vec<f64>, Vec<f64>) {
+    let n = r.len() / k.max(1);
+    let mut sums = vec![0.0; 2 * k];
+    let mut maxima = vec![0.0f64; 2 * k];
     for c in 0..k {
         let (mut rn, mut vn, mut ri, mut vi) = (0.0, 0.0, 0.0f64, 0.0f64);
         for i in 0..n {
-            let (r, vv) = (scratch[i * k + c], v[i * k + c]);
+            let (r, vv) = (r[i * k + c], v[i * k + c]);
             rn += r * r;
             vn += vv * vv;
             ri = ri.max(r.abs());
             vi = vi.max(vv.abs());
         }
-        // (rn / vn).sqrt(), not a quotient of norms: one rounding fewer.
-        out.two = out.two.max(relative(rn, vn).sqrt());
-        out.inf = out.inf.max(relative(ri, vi));
-        (rn_max, vn_max) = (rn_max.max(rn), vn_max.max(vn));
-        (ri_max, vi_max) = (ri_max.max(ri), vi_max.max(vi));
+        (sums[2 * c], sums[2 * c + 1]) = (rn, vn);
+        (maxima[2 * c], maxima[2 * c + 1]) = (ri, vi);
     }
-    out.two_joint = relative(rn_max, vn_max).sqrt();
-    out.inf_joint = relative(ri_max, vi_max);
-    out
+    (sums, maxima)
+}
+
+impl Residual {
+    /// The relative residuals from [`residual_sums`]' parts.
+    pub(crate) fn from_sums(sums: &[f64], maxima: &[f64]) -> Self {
+        let mut out = Residual::default();
+        let (mut rn_max, mut vn_max, mut ri_max, mut vi_max) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for (s, m) in sums.chunks_exact(2).zip(maxima.chunks_exact(2)) {
+            let (rn, vn, ri, vi) = (s[0], s[1], m[0], m[1]);
+            // (rn / vn).sqrt(), not a quotient of norms: one rounding fewer.
+            out.two = out.two.max(relative(rn, vn).sqrt());
+            out.inf = out.inf.max(relative(ri, vi));
+            (rn_max, vn_max) = (rn_max.max(rn), vn_max.max(vn));
+            (ri_max, vi_max) = (ri_max.max(ri), vi_max.max(vi));
+        }
+        out.two_joint = relative(rn_max, vn_max).sqrt();
+        out.inf_joint = relative(ri_max, vi_max);
+        out
+    }
 }
 
 /// r / v for non-negative r and v: 0 for 0 / 0, infinite for r / 0.
-pub(crate) fn relative(r: f64, v: f64) -> f64 {
+fn relative(r: f64, v: f64) -> f64 {
     if v > 0.0 {
         r / v
     } else if r > 0.0 {
