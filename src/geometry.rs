@@ -133,6 +133,23 @@ impl<const D: usize> Domain<D> {
         Some(y)
     }
 
+    /// Wraps flat positions (N × D) into the box: [`Error::CannotWrap`] for the first
+    /// coordinate that cannot be wrapped (non-finite, or too many box lengths away).
+    pub fn wrap_flat(&self, x: &mut [f64]) -> Result<()> {
+        for (index, p) in x.chunks_exact_mut(D).enumerate() {
+            for (axis, c) in p.iter_mut().enumerate() {
+                let value = *c;
+                *c = self.wrap_coordinate(axis, value).ok_or(Error::CannotWrap {
+                    index,
+                    axis,
+                    value,
+                    length: self.lengths[axis],
+                })?;
+            }
+        }
+        Ok(())
+    }
+
     /// Wraps every position into the box, naming the first one that cannot be wrapped.
     pub fn wrap_all(&self, positions: &mut [[f64; D]]) -> Result<()> {
         for (index, p) in positions.iter_mut().enumerate() {

@@ -356,20 +356,6 @@ impl<const D: usize> System for Scheme<D> {
     }
 
     fn project(&mut self, x: &mut [f64]) -> Result<()> {
-        for (index, p) in x.chunks_exact_mut(D).enumerate() {
-            for (axis, c) in p.iter_mut().enumerate() {
-                let value = *c;
-                *c = self
-                    .domain
-                    .wrap_coordinate(axis, value)
-                    .ok_or(Error::CannotWrap {
-                        index,
-                        axis,
-                        value,
-                        length: self.domain.lengths()[axis],
-                    })?;
-            }
-        }
-        Ok(())
+        self.domain.wrap_flat(x)
     }
 }

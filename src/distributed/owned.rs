@@ -1,10 +1,22 @@
 //! The particles a process owns, with their global ids, and their migration to the process
 //! that owns their new place on the curve.
 
+use super::comm::gather_counts;
 use super::comm::{agree, Comm};
-use super::decomposition::{keys_of, Decomposition};
+use super::decomposition::{imbalance, keys_of, Decomposition};
 use crate::error::{check_len, Error, Result};
 use crate::geometry::Domain;
+
+/// What a distributed run did to its particles, per scheme (the same on every process).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MigrationStats {
+    /// Particles that changed process, over the run.
+    pub migrated: usize,
+    /// Re-cuts of the curve after the first.
+    pub rebalances: usize,
+    /// The largest halo over processes and configurations.
+    pub max_halo: usize,
+}
 
 /// The particles one process owns: global ids (their index in the one-process run) in
 /// increasing order, positions, fluid and particle velocities (flat, N × D), masses and
@@ -23,11 +35,11 @@ pub struct OwnedParticles<const D: usize> {
     pub m: Vec<f64>,
     /// Smoothing lengths.
     pub h: Vec<f64>,
-}
-
-/// Entries of one particle in a migration message: id, x, v, xdot, m, h.
-const fn record_len(d: usize) -> usize {
-    3 * d + 3
+    /// Further values that travel with each particle (`extra_width` a particle, e.g. the
+    /// internal energy of a hydrodynamic run), N × `extra_width`.
+    pub extra: Vec<f64>,
+    /// Entries of `extra` a particle.
+    pub extra_width: usize,
 }
 
 impl<const D: usize> OwnedParticles<D> {
@@ -53,6 +65,8 @@ impl<const D: usize> OwnedParticles<D> {
             xdot: xdot[a * D..b * D].to_vec(),
             m: m[a..b].to_vec(),
             h: h[a..b].to_vec(),
+            extra: Vec::new(),
+            extra_width: 0,
         })
     }
 
@@ -70,6 +84,22 @@ impl<const D: usize> OwnedParticles<D> {
         h: &[f64],
         domain: &Domain<D>,
     ) -> Result<(Self, Decomposition)> {
+        Self::distribute_with(comm, x, v, xdot, m, h, (&[], 0), domain)
+    }
+
+    /// [`OwnedParticles::distribute`] with `extra` = (values, width): `width` further values
+    /// a particle (N × width, every particle) that travel with it.
+    #[allow(clippy::too_many_arguments)]
+    pub fn distribute_with(
+        comm: &dyn Comm,
+        x: &[f64],
+        v: &[f64],
+        xdot: &[f64],
+        m: &[f64],
+        h: &[f64],
+        extra: (&[f64], usize),
+        domain: &Domain<D>,
+    ) -> Result<(Self, Decomposition)> {
         let lengths = domain.lengths();
         let (p, r, n) = (comm.size(), comm.rank(), m.len());
         if p > n {
@@ -78,24 +108,12 @@ impl<const D: usize> OwnedParticles<D> {
                 format!("{p} processes for {n} particles: at most one process per particle"),
             ));
         }
-        let mut own = Self::slice_of(r * n / p..(r + 1) * n / p, x, v, xdot, m, h)?;
-        let wrapped = (|| {
-            for (index, p) in own.x.chunks_exact_mut(D).enumerate() {
-                for (axis, c) in p.iter_mut().enumerate() {
-                    let value = *c;
-                    *c = domain
-                        .wrap_coordinate(axis, value)
-                        .ok_or(Error::CannotWrap {
-                            index,
-                            axis,
-                            value,
-                            length: lengths[axis],
-                        })?;
-                }
-            }
-            Ok(())
-        })();
-        agree(comm, wrapped)?;
+        let range = r * n / p..(r + 1) * n / p;
+        check_len("per-particle values", n * extra.1, extra.0.len())?;
+        let mut own = Self::slice_of(range.clone(), x, v, xdot, m, h)?;
+        own.extra = extra.0[range.start * extra.1..range.end * extra.1].to_vec();
+        own.extra_width = extra.1;
+        agree(comm, domain.wrap_flat(&mut own.x))?;
         let keys = keys_of::<D>(&own.x, lengths)?;
         let decomposition = Decomposition::balanced(comm, &keys, D)?;
         own.migrate(comm, &decomposition, lengths)?;
@@ -144,18 +162,42 @@ impl<const D: usize> OwnedParticles<D> {
         }
         let left = self.len() - keep.len();
         let received = comm.all_to_all_varcount(&sends);
-        let mut next = OwnedParticles::default();
+        let mut next = self.empty_like();
         for &i in &keep {
             next.push_from(self, i);
         }
         for buf in &received {
-            for rec in buf.chunks_exact(record_len(D)) {
+            for rec in buf.chunks_exact(3 * D + 3 + self.extra_width) {
                 next.unpack(rec);
             }
         }
         next.sort_by_id();
         *self = next;
         Ok(left)
+    }
+
+    /// [`OwnedParticles::migrate`], then, when the counts are more than `threshold` apart
+    /// (max / mean − 1), the curve re-cut and a second migration; `stats` counts both.
+    /// Collective.
+    pub fn migrate_balanced(
+        &mut self,
+        comm: &dyn Comm,
+        decomposition: &mut Decomposition,
+        domain: &Domain<D>,
+        threshold: f64,
+        stats: &mut MigrationStats,
+    ) -> Result<()> {
+        let lengths = domain.lengths();
+        let mut moved = self.migrate(comm, decomposition, lengths)?;
+        let counts = gather_counts(comm, self.len());
+        if imbalance(&counts) > threshold {
+            let keys = keys_of::<D>(&self.x, lengths)?;
+            *decomposition = Decomposition::balanced(comm, &keys, D)?;
+            moved += self.migrate(comm, decomposition, lengths)?;
+            stats.rebalances += 1;
+        }
+        stats.migrated += gather_counts(comm, moved).iter().sum::<usize>();
+        Ok(())
     }
 
     fn pack(&self, i: usize, out: &mut Vec<f64>) {
@@ -165,6 +207,8 @@ impl<const D: usize> OwnedParticles<D> {
         out.extend_from_slice(&self.xdot[i * D..(i + 1) * D]);
         out.push(self.m[i]);
         out.push(self.h[i]);
+        let w = self.extra_width;
+        out.extend_from_slice(&self.extra[i * w..(i + 1) * w]);
     }
 
     fn unpack(&mut self, rec: &[f64]) {
@@ -174,6 +218,7 @@ impl<const D: usize> OwnedParticles<D> {
         self.xdot.extend_from_slice(&rec[1 + 2 * D..1 + 3 * D]);
         self.m.push(rec[1 + 3 * D]);
         self.h.push(rec[2 + 3 * D]);
+        self.extra.extend_from_slice(&rec[3 + 3 * D..]);
     }
 
     fn push_from(&mut self, other: &Self, i: usize) {
@@ -183,12 +228,23 @@ impl<const D: usize> OwnedParticles<D> {
         self.xdot.extend_from_slice(&other.xdot[i * D..(i + 1) * D]);
         self.m.push(other.m[i]);
         self.h.push(other.h[i]);
+        let w = other.extra_width;
+        self.extra
+            .extend_from_slice(&other.extra[i * w..(i + 1) * w]);
+    }
+
+    /// No particles, the same `extra_width`.
+    fn empty_like(&self) -> Self {
+        OwnedParticles {
+            extra_width: self.extra_width,
+            ..Default::default()
+        }
     }
 
     fn sort_by_id(&mut self) {
         let mut order: Vec<usize> = (0..self.len()).collect();
         order.sort_unstable_by_key(|&i| self.ids[i]);
-        let mut sorted = OwnedParticles::default();
+        let mut sorted = self.empty_like();
         for i in order {
             sorted.push_from(self, i);
         }

@@ -295,7 +295,7 @@ fn own_block(weights: &CachedWeights, own_slot: &[u32]) -> sprs::CsMat<f64> {
 /// ||v − A xdot|| / ||v|| over all rows (2-norm and max norm, per column and joint), as
 /// [`crate::velocity::residual_of`] computes it on one process (the sums completed in rank
 /// order, the maxima exact).
-pub(crate) fn global_residual(
+pub fn global_residual(
     comm: &dyn Comm,
     a: &dyn LinearOperator,
     v: &[f64],

@@ -5,6 +5,7 @@
 //!
 //! | file | what |
 //! |---|---|
+//! | `options.rs` | [`HydroOptions`]: the physics of a run |
 //! | `eos.rs` | [`EquationOfState`]: pressureless, ideal gas, isothermal |
 //! | `viscosity.rs` | Monaghan's Pi_ij, Balsara, Morris & Monaghan, Cullen & Dehnen |
 //! | `gravity.rs` | [`PointMass`] with Plummer softening |
@@ -13,14 +14,17 @@
 //! | `state.rs` | the [`Layout`] of (v, u, alpha) in the integrators' second block |
 //! | `timestep.rs` | [`hydro_dt`]: Courant and acceleration criteria |
 //! | `conservation.rs` | [`Totals`] and their [`Drifts`] |
-//! | `system.rs` | [`Hydro`]: the rates of both schemes |
+//! | `rates.rs` | the rates at a configuration, own rows of a distributed run too |
+//! | `system.rs` | [`Hydro`]: both schemes as a system the integrators step |
 //! | `riemann.rs` | the exact Riemann solution (Toro) for the shock tube |
 
 pub mod conservation;
 pub mod eos;
 pub mod forces;
 pub mod gravity;
+pub mod options;
 pub mod pair;
+pub(crate) mod rates;
 pub mod riemann;
 pub mod state;
 pub mod system;
@@ -31,8 +35,9 @@ pub use conservation::{Drifts, Totals};
 pub use eos::EquationOfState;
 pub use forces::{hydro_forces, hydro_forces_reference, hydro_forces_with_gradients, HydroFields};
 pub use gravity::{PointMass, SINK_PARKING};
+pub use options::HydroOptions;
 pub use pair::{momentum_energy, PairTerms, Side};
 pub use state::Layout;
-pub use system::{Evaluated, Hydro, HydroOptions};
+pub use system::{Evaluated, Hydro};
 pub use timestep::hydro_dt;
 pub use viscosity::{ViscosityOptions, ViscositySwitch};

@@ -7,87 +7,21 @@
 //! the viscosity switch's rate and, for the mass-conserving scheme, the advection terms
 //! ((xdot - v) . grad) v and (xdot - v) . grad u with the gradient of [`crate::gradient`].
 
-use serde::Serialize;
-
 use super::conservation::Totals;
-use super::eos::EquationOfState;
-use super::forces::{
-    gradient_row_width, hydro_forces, hydro_forces_with_gradients, row_width, HydroFields,
-};
 use super::gravity::{PointMass, SINK_PARKING};
+use super::options::{sink_of, HydroOptions};
+use super::rates::{NoHalo, Rates};
 use super::state::Layout;
 use super::timestep::hydro_dt;
-use super::viscosity::{
-    balsara, cullen_dehnen_rate, cullen_dehnen_target, div_curl, morris_monaghan_rate,
-    ViscosityOptions, ViscositySwitch,
-};
-use crate::configuration::Configuration;
 use crate::diagnostics::SolveRecord;
-use crate::error::{check_len, check_positive_value, Error, Result};
+use crate::error::{check_len, Error, Result};
 use crate::geometry::Domain;
-use crate::gradient::{field_gradient, GradientKind};
 use crate::integrate::System;
 use crate::kernel::Kernel;
 use crate::operator::Strategy;
 use crate::par::Par;
 use crate::scheme::{Scheme, SchemeKind, SchemeOptions, VelocityMode};
 use crate::velocity::{true_residual, VelocitySolverOptions};
-
-/// The physics of a hydrodynamic run (both schemes share it).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct HydroOptions {
-    /// The equation of state.
-    pub eos: EquationOfState,
-    /// The artificial viscosity.
-    pub viscosity: ViscosityOptions,
-    /// External gravity, if any.
-    pub gravity: Option<PointMass>,
-    /// The gradient estimate of the switches and of the advection terms.
-    #[serde(serialize_with = "crate::named::serialize_name")]
-    pub gradient: GradientKind,
-    /// The Courant number C of dt = C h / max v_sig, in (0, 1].
-    pub courant: f64,
-    /// C_a of dt <= C_a sqrt(h / |a|).
-    pub accel_factor: f64,
-}
-
-impl Default for HydroOptions {
-    /// An ideal gas with gamma = 5/3, constant alpha = 1, no gravity, C = 0.3, C_a = 0.3.
-    fn default() -> Self {
-        HydroOptions {
-            eos: EquationOfState::IdealGas { gamma: 5.0 / 3.0 },
-            viscosity: ViscosityOptions::default(),
-            gravity: None,
-            gradient: GradientKind::Corrected,
-            courant: 0.3,
-            accel_factor: 0.3,
-        }
-    }
-}
-
-impl HydroOptions {
-    /// Checks every parameter (equation of state, viscosity, gravity, Courant number in
-    /// (0, 1], C_a > 0).
-    pub fn validate(&self) -> Result<()> {
-        self.eos.validate()?;
-        self.viscosity.validate()?;
-        if let Some(g) = &self.gravity {
-            g.validate()?;
-        }
-        if !(self.courant.is_finite() && self.courant > 0.0 && self.courant <= 1.0) {
-            return Err(Error::invalid(
-                "courant",
-                format!("{} must lie in (0, 1]", self.courant),
-            ));
-        }
-        check_positive_value("acceleration factor", self.accel_factor)
-    }
-}
-
-/// The point mass of `opts` when it has a sink.
-fn sink_of(opts: &HydroOptions) -> Option<PointMass> {
-    opts.gravity.filter(|g| g.sink_radius > 0.0)
-}
 
 /// What the last evaluation found, per particle and at most.
 #[derive(Clone, Debug, Default)]
@@ -119,26 +53,39 @@ pub struct Hydro<const D: usize> {
     masses: Vec<f64>,
     h: Vec<f64>,
     eval: Evaluated,
-    /// Scratch, allocated once.
-    rows: Vec<f64>,
-    grad_v: Vec<f64>,
-    grad_u: Vec<f64>,
-    grad_a: Vec<f64>,
-    alpha: Vec<f64>,
-    limiter: Vec<f64>,
-    /// Which particles the sink holds (at the last evaluation).
-    sunk: Vec<bool>,
+    /// The rates' fields and scratch, allocated once.
+    rates: Rates,
     /// Rates of a prepared state, handed to the integrator's first stage.
     cache: Option<Cache>,
 }
 
+/// The rates of a prepared state (t, x, v), handed to the integrator's first stage.
 #[derive(Clone, Debug)]
-struct Cache {
-    t: f64,
-    x: Vec<f64>,
-    v: Vec<f64>,
-    dxdt: Vec<f64>,
-    dvdt: Vec<f64>,
+pub(crate) struct Cache {
+    pub t: f64,
+    pub x: Vec<f64>,
+    pub v: Vec<f64>,
+    pub dxdt: Vec<f64>,
+    pub dvdt: Vec<f64>,
+}
+
+impl Cache {
+    /// The cached rates into `dxdt` and `dvdt` when they are of (t, x, v).
+    pub(crate) fn rates_of(
+        &self,
+        t: f64,
+        x: &[f64],
+        v: &[f64],
+        dxdt: &mut [f64],
+        dvdt: &mut [f64],
+    ) -> bool {
+        let hit = self.t == t && self.x == x && self.v == v;
+        if hit {
+            dxdt.copy_from_slice(&self.dxdt);
+            dvdt.copy_from_slice(&self.dvdt);
+        }
+        hit
+    }
 }
 
 impl<const D: usize> std::fmt::Debug for Hydro<D> {
@@ -165,20 +112,10 @@ impl<const D: usize> Hydro<D> {
         par: Par,
     ) -> Result<Self> {
         opts.validate()?;
-        if let Some(g) = sink_of(&opts) {
-            let support = kernel.support_over_h() * h.iter().copied().fold(0.0, f64::max);
-            if !g.sink_clears(support) {
-                return Err(Error::invalid(
-                    "sink radius",
-                    format!(
-                        "{} leaves accreted particles within the kernel's reach {support} of \
-                         the gas (a sink radius above {} needed)",
-                        g.sink_radius,
-                        support / (1.0 - 2.0 * SINK_PARKING)
-                    ),
-                ));
-            }
-        }
+        check_sink(
+            &opts,
+            kernel.support_over_h() * h.iter().copied().fold(0.0, f64::max),
+        )?;
         let scheme_opts = SchemeOptions {
             kind,
             velocity: VelocityMode::Evolved,
@@ -207,13 +144,7 @@ impl<const D: usize> Hydro<D> {
             masses,
             h,
             eval: Evaluated::default(),
-            rows: vec![0.0; n * row_width(D)],
-            grad_v: vec![0.0; n * D * D],
-            grad_u: vec![0.0; n * D],
-            grad_a: vec![0.0; n * D * D],
-            alpha: vec![0.0; n],
-            limiter: vec![1.0; n],
-            sunk: vec![false; n],
+            rates: Rates::default(),
             cache: None,
         })
     }
@@ -256,14 +187,7 @@ impl<const D: usize> Hydro<D> {
     /// The state's second block from fluid velocities and internal energies (alpha
     /// starting at the options' alpha when a switch evolves it). Checks u.
     pub fn initial_block(&self, v: &[f64], u: &[f64]) -> Result<Vec<f64>> {
-        crate::error::check_finite("fluid velocities", v)?;
-        self.opts.eos.check_internal_energy(u)?;
-        let alpha = if self.layout.alpha {
-            vec![self.opts.viscosity.alpha; self.layout.n]
-        } else {
-            Vec::new()
-        };
-        self.layout.pack(v, u, &alpha)
+        initial_block(&self.opts, self.layout, v, u)
     }
 
     /// Accretes: every particle the sink holds is brought to rest and parked near the centre,
@@ -278,25 +202,10 @@ impl<const D: usize> Hydro<D> {
         let Some(g) = sink_of(&self.opts) else {
             return Ok(0);
         };
-        let park = SINK_PARKING * g.sink_radius;
         let (v, _, _) = layout.split_mut(block);
         let mut held = 0;
         for (i, (xi, vi)) in x.chunks_exact_mut(D).zip(v.chunks_exact_mut(D)).enumerate() {
-            let p: &[f64; D] = (&*xi).try_into().expect("chunks of D");
-            if !g.absorbs(p) {
-                continue;
-            }
-            held += 1;
-            vi.fill(0.0);
-            let r = g.distance_sq(p).sqrt();
-            if r > 2.0 * park {
-                // A radius in [park, 2 park) of its own (golden-ratio steps), so no two
-                // particles falling along one ray coincide.
-                let to = park * (1.0 + (i as f64 * 0.618_033_988_749_895).fract());
-                for k in 0..D {
-                    xi[k] = g.centre[k] + (xi[k] - g.centre[k]) * (to / r);
-                }
-            }
+            held += usize::from(park_in_sink::<D>(&g, i as u64, xi, vi));
         }
         Ok(held)
     }
@@ -360,10 +269,26 @@ impl<const D: usize> Hydro<D> {
         let v = layout.velocities(block);
         let u = layout.energies(block);
         let config = self.scheme.evaluate(t, x, v)?;
-        let result = self.rates_of(&config, t, v, u, layout.alphas(block), dvdt);
+        let result = self.rates.compute(
+            &self.opts,
+            self.scheme.options().kind == SchemeKind::MassConserving,
+            &config,
+            self.scheme.particle_velocity(),
+            v,
+            u,
+            layout.alphas(block),
+            &mut NoHalo,
+            dvdt,
+        );
+        let r = &self.rates;
+        self.eval.rho.clone_from(&r.rho);
+        self.eval.p.clone_from(&r.p);
+        self.eval.c.clone_from(&r.c);
+        self.eval.vsig_max = r.vsig_max;
+        self.eval.acc_max = r.acc_max;
         if result.is_ok() {
             dxdt.copy_from_slice(self.scheme.particle_velocity());
-            for (i, _) in self.sunk.iter().enumerate().filter(|(_, &s)| s) {
+            for (i, _) in self.rates.sunk.iter().enumerate().filter(|(_, &s)| s) {
                 dxdt[i * D..(i + 1) * D].fill(0.0);
             }
             self.eval.t = t;
@@ -390,226 +315,69 @@ impl<const D: usize> Hydro<D> {
         self.scheme.recycle(config);
         result
     }
-
-    /// The rates of v, u and alpha at a built configuration with xdot solved.
-    fn rates_of(
-        &mut self,
-        config: &Configuration<D>,
-        _t: f64,
-        v: &[f64],
-        u: &[f64],
-        alpha_state: &[f64],
-        dvdt: &mut [f64],
-    ) -> Result<()> {
-        let layout = self.layout;
-        let n = layout.n;
-        let opts = self.opts;
-        let visc = opts.viscosity;
-        let mc = self.scheme.options().kind == SchemeKind::MassConserving;
-        let rho = config.density();
-        self.eval.rho.clear();
-        self.eval.rho.extend_from_slice(rho);
-        self.eval.p.resize(n, 0.0);
-        self.eval.c.resize(n, 0.0);
-        for i in 0..n {
-            self.eval.p[i] = opts.eos.pressure(rho[i], u[i]);
-            self.eval.c[i] = opts.eos.sound_speed(rho[i], u[i]);
-        }
-        // The mass-conserving scheme's gradients of v and u come from the force loop's pass,
-        // unless the Balsara factor needs grad v before it.
-        let fused = mc && !visc.uses_balsara();
-        let need_grad = mc || visc.uses_balsara() || visc.evolves();
-        if need_grad && !fused {
-            field_gradient::<D, D>(config, v, opts.gradient, &mut self.grad_v);
-        }
-        // The pair coefficient: alpha (constant or evolved) and the Balsara factor.
-        for i in 0..n {
-            self.alpha[i] = if visc.evolves() {
-                alpha_state[i]
-            } else {
-                visc.alpha
-            };
-            self.limiter[i] = if visc.uses_balsara() {
-                let (div, curl) = div_curl::<D>(&self.grad_v[i * D * D..(i + 1) * D * D]);
-                balsara(div, curl, self.eval.c[i], self.h[i])
-            } else {
-                1.0
-            };
-        }
-        let fields = HydroFields {
-            v,
-            rho,
-            p: &self.eval.p,
-            c: &self.eval.c,
-            alpha: &self.alpha,
-            balsara: &self.limiter,
-        };
-        let w = if fused {
-            gradient_row_width(D)
-        } else {
-            row_width(D)
-        };
-        self.rows.resize(n * w, 0.0);
-        if fused {
-            hydro_forces_with_gradients(
-                config,
-                &fields,
-                u,
-                opts.gradient,
-                visc.beta,
-                &mut self.rows,
-            );
-            let (gv, gu) = (D * D, D);
-            for i in 0..n {
-                let g = &self.rows[i * w + row_width(D)..(i + 1) * w];
-                self.grad_v[i * gv..(i + 1) * gv].copy_from_slice(&g[..gv]);
-                self.grad_u[i * gu..(i + 1) * gu].copy_from_slice(&g[gv..]);
-            }
-        } else {
-            hydro_forces(config, &fields, visc.beta, &mut self.rows);
-        }
-        let pos = config.particles().positions();
-        let (dv, du, dalpha) = layout.split_mut(dvdt);
-        // Particles the sink holds keep zero rates and leave the time step alone.
-        self.sunk.clear();
-        match sink_of(&opts) {
-            Some(g) => self.sunk.extend(pos.iter().map(|p| g.absorbs(p))),
-            None => self.sunk.resize(n, false),
-        }
-        let mut acc_max = 0.0f64;
-        for i in 0..n {
-            if self.sunk[i] {
-                dv[i * D..(i + 1) * D].fill(0.0);
-                du[i] = 0.0;
-                continue;
-            }
-            let row = &self.rows[i * w..(i + 1) * w];
-            let g = opts.gravity.map(|g| g.acceleration(&pos[i]));
-            let mut a2 = 0.0;
-            for k in 0..D {
-                let a = row[k] + g.map_or(0.0, |g| g[k]);
-                dv[i * D + k] = a;
-                a2 += a * a;
-            }
-            acc_max = acc_max.max(a2.sqrt());
-            du[i] = if opts.eos.evolves_energy() {
-                row[D]
-            } else {
-                0.0
-            };
-        }
-        // The viscosity switch, from the SPH acceleration (before the advection terms).
-        match visc.switch {
-            ViscositySwitch::MorrisMonaghan => {
-                for i in 0..n {
-                    let (div, _) = div_curl::<D>(&self.grad_v[i * D * D..(i + 1) * D * D]);
-                    dalpha[i] =
-                        morris_monaghan_rate(&visc, alpha_state[i], div, self.eval.c[i], self.h[i]);
-                }
-            }
-            ViscositySwitch::CullenDehnen => {
-                field_gradient::<D, D>(config, dv, opts.gradient, &mut self.grad_a);
-                let sign = cullen_dehnen_sign(config, &self.grad_v);
-                for i in 0..n {
-                    let gv = &self.grad_v[i * D * D..(i + 1) * D * D];
-                    let ga = &self.grad_a[i * D * D..(i + 1) * D * D];
-                    let (div, _) = div_curl::<D>(gv);
-                    // d(div v)/dt = div a - tr(V V).
-                    let mut tr_vv = 0.0;
-                    let mut shear2 = 0.0;
-                    for l in 0..D {
-                        for k in 0..D {
-                            tr_vv += gv[l * D + k] * gv[k * D + l];
-                            let s = 0.5 * (gv[l * D + k] + gv[k * D + l])
-                                - if l == k { div / D as f64 } else { 0.0 };
-                            shear2 += s * s;
-                        }
-                    }
-                    let div_a: f64 = (0..D).map(|k| ga[k * D + k]).sum();
-                    let vsig = self.rows[i * w + D + 1];
-                    let target = cullen_dehnen_target(
-                        &visc,
-                        div_a - tr_vv,
-                        div,
-                        sign[i],
-                        shear2,
-                        vsig,
-                        self.h[i],
-                    );
-                    dalpha[i] = cullen_dehnen_rate(&visc, alpha_state[i], target, vsig, self.h[i]);
-                }
-            }
-            ViscositySwitch::Constant | ViscositySwitch::Balsara => {}
-        }
-        // The mass-conserving scheme's advection terms.
-        let xdot = self.scheme.particle_velocity();
-        let mut vsig_max = 0.0f64;
-        if mc && opts.eos.evolves_energy() && !fused {
-            field_gradient::<D, 1>(config, u, opts.gradient, &mut self.grad_u);
-        }
-        for i in 0..n {
-            if self.sunk[i] {
-                if !dalpha.is_empty() {
-                    dalpha[i] = 0.0;
-                }
-                continue;
-            }
-            let mut rel2 = 0.0;
-            if mc {
-                for l in 0..D {
-                    let mut s = 0.0;
-                    for k in 0..D {
-                        let rel = xdot[i * D + k] - v[i * D + k];
-                        s += rel * self.grad_v[i * D * D + l * D + k];
-                    }
-                    dv[i * D + l] += s;
-                }
-                let mut s = 0.0;
-                for k in 0..D {
-                    let rel = xdot[i * D + k] - v[i * D + k];
-                    rel2 += rel * rel;
-                    if opts.eos.evolves_energy() {
-                        s += rel * self.grad_u[i * D + k];
-                    }
-                }
-                du[i] += s;
-            }
-            vsig_max = vsig_max.max(self.rows[i * w + D + 1] + rel2.sqrt());
-        }
-        self.eval.vsig_max = vsig_max;
-        self.eval.acc_max = acc_max;
-        if let Some(i) = dvdt.iter().position(|a| !a.is_finite()) {
-            return Err(Error::NonFinite {
-                what: "hydrodynamic rates",
-                index: i,
-                value: dvdt[i],
-            });
-        }
-        Ok(())
-    }
 }
 
-/// Cullen & Dehnen's R_i = (1/rho_i) sum_j sign(div v_j) m_j W_ij (self included).
-fn cullen_dehnen_sign<const D: usize>(config: &Configuration<D>, grad_v: &[f64]) -> Vec<f64> {
-    let pos = config.particles().positions();
-    let m = config.particles().masses();
-    let h = config.particles().h();
-    let kernel = config.kernel();
-    let domain = config.domain();
-    let rho = config.density();
-    let list = config.neighbours();
-    let mut out = vec![0.0; config.len()];
-    crate::par::for_each_row(config.par(), &mut out, 1, |i, o| {
-        let mut s = 0.0;
-        for &j in list.row(i) {
-            let j = j as usize;
-            let (div, _) = div_curl::<D>(&grad_v[j * D * D..(j + 1) * D * D]);
-            let r2 = domain.distance_sq(&pos[i], &pos[j]);
-            s += div.signum() * m[j] * kernel.pair_weight(r2, h[i], h[j]);
+/// The state's second block of `layout` from fluid velocities and internal energies, alpha
+/// starting at the options' alpha when a switch evolves it. Checks v and u.
+pub(crate) fn initial_block(
+    opts: &HydroOptions,
+    layout: Layout,
+    v: &[f64],
+    u: &[f64],
+) -> Result<Vec<f64>> {
+    crate::error::check_finite("fluid velocities", v)?;
+    opts.eos.check_internal_energy(u)?;
+    let alpha = if layout.alpha {
+        vec![opts.viscosity.alpha; layout.n]
+    } else {
+        Vec::new()
+    };
+    layout.pack(v, u, &alpha)
+}
+
+/// Whether the sink `g` holds the particle of id `id` at `xi` (velocity `vi`): then it is
+/// brought to rest and, unless already there, parked along its own direction at a radius in
+/// [1, 2) [`SINK_PARKING`] of the sink radius, its own by the id (golden-ratio steps), so no
+/// two particles falling along one ray coincide.
+pub(crate) fn park_in_sink<const D: usize>(
+    g: &PointMass,
+    id: u64,
+    xi: &mut [f64],
+    vi: &mut [f64],
+) -> bool {
+    let p: &[f64; D] = (&*xi).try_into().expect("chunks of D");
+    if !g.absorbs(p) {
+        return false;
+    }
+    vi.fill(0.0);
+    let park = SINK_PARKING * g.sink_radius;
+    let r = g.distance_sq(p).sqrt();
+    if r > 2.0 * park {
+        let to = park * (1.0 + (id as f64 * 0.618_033_988_749_895).fract());
+        for k in 0..D {
+            xi[k] = g.centre[k] + (xi[k] - g.centre[k]) * (to / r);
         }
-        o[0] = s / rho[i];
-    });
-    out
+    }
+    true
+}
+
+/// Checks that the sink of `opts`, if any, parks accreted particles beyond the kernel's reach
+/// (`support` at the largest h) of the gas.
+pub(crate) fn check_sink(opts: &HydroOptions, support: f64) -> Result<()> {
+    if let Some(g) = sink_of(opts) {
+        if !g.sink_clears(support) {
+            return Err(Error::invalid(
+                "sink radius",
+                format!(
+                    "{} leaves accreted particles within the kernel's reach {support} of \
+                     the gas (a sink radius above {} needed)",
+                    g.sink_radius,
+                    support / (1.0 - 2.0 * SINK_PARKING)
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 impl<const D: usize> System for Hydro<D> {
@@ -622,9 +390,7 @@ impl<const D: usize> System for Hydro<D> {
         dvdt: &mut [f64],
     ) -> Result<()> {
         if let Some(c) = self.cache.take() {
-            if c.t == t && c.x == x && c.v == v {
-                dxdt.copy_from_slice(&c.dxdt);
-                dvdt.copy_from_slice(&c.dvdt);
+            if c.rates_of(t, x, v, dxdt, dvdt) {
                 return Ok(());
             }
         }

@@ -9,8 +9,8 @@ use serde::Serialize;
 
 use crate::diagnostics::{DensityError, SolveSummary};
 use crate::error::{check_len, Error, Result};
-use crate::hydro::{Drifts, Hydro, Totals};
-use crate::integrate::Integrator;
+use crate::hydro::system::initial_block;
+use crate::hydro::{Drifts, Hydro, Layout, Totals};
 use crate::io::snapshot::{
     write_snapshot, BoxMeta, HydroColumns, KernelMeta, Snapshot, SnapshotMeta,
 };
@@ -19,7 +19,9 @@ use crate::kernel::Kernel;
 use crate::par::Par;
 use crate::scheme::SchemeKind;
 
+use super::hydro_distributed::DistributedHydro;
 pub use super::hydro_problem::{hydro_solver, HydroProblem, HydroRunOptions};
+use super::hydro_stepper::{HydroStart, HydroStepper, HydroView, LocalHydro};
 use super::restart::Restart;
 
 /// The state at the end of a run.
@@ -152,39 +154,67 @@ fn run_all<const D: usize>(
     };
     let mut runs = Vec::new();
     let mut pvd = Vec::new();
+    let layout = Layout {
+        n,
+        dim: D,
+        alpha: opts.hydro.viscosity.evolves(),
+    };
     for kind in schemes {
         let mut solver = opts.solver;
         solver.precond = Some(opts.solver.precond_for(D, n));
-        let mut hydro = Hydro::new(
-            kind,
-            solver,
-            opts.hydro,
-            problem.domain,
-            kernel,
-            problem.masses.clone(),
-            problem.h.clone(),
-            par,
-        )?;
         // The start: the initial state at t = 0, xdot's first warm start v; or the snapshot's
         // state, its xdot the warm start (converged, so the first solve keeps it).
-        let (mut x, mut block, start) = match &restart {
-            None => {
-                let block = hydro.initial_block(&problem.v, &problem.u)?;
-                hydro.scheme_mut().set_particle_velocity(&problem.v)?;
-                (problem.positions.clone(), block, (0.0, 0))
-            }
+        let (start, t_step) = match &restart {
+            None => (
+                HydroStart {
+                    x: problem.positions.clone(),
+                    block: initial_block(&opts.hydro, layout, &problem.v, &problem.u)?,
+                    xdot: problem.v.clone(),
+                },
+                (0.0, 0),
+            ),
             Some(r) => {
-                let mut block = hydro.initial_block(&r.v, &r.u)?;
+                let mut block = initial_block(&opts.hydro, layout, &r.v, &r.u)?;
                 if let Some(a) = &r.alpha {
                     crate::error::check_finite("viscosity coefficients", a)?;
-                    let (_, _, alpha) = hydro.layout().split_mut(&mut block);
+                    let (_, _, alpha) = layout.split_mut(&mut block);
                     alpha.copy_from_slice(a);
                 }
-                hydro.scheme_mut().set_particle_velocity(&r.xdot)?;
-                (r.positions.clone(), block, (r.t, r.step))
+                let start = HydroStart {
+                    x: r.positions.clone(),
+                    block,
+                    xdot: r.xdot.clone(),
+                };
+                (start, (r.t, r.step))
             }
         };
-        hydro.project(&mut x)?;
+        let mut stepper: Box<dyn HydroStepper<D>> = match &opts.processes.comm {
+            None => {
+                let hydro = Hydro::new(
+                    kind,
+                    solver,
+                    opts.hydro,
+                    problem.domain,
+                    kernel,
+                    problem.masses.clone(),
+                    problem.h.clone(),
+                    par,
+                )?;
+                Box::new(LocalHydro::new(hydro, opts.integrator, start)?)
+            }
+            Some(comm) => Box::new(DistributedHydro::new(
+                comm.clone(),
+                opts.processes.options,
+                kind,
+                solver,
+                opts,
+                problem,
+                kernel,
+                par,
+                start,
+            )?),
+        };
+        let start = t_step;
         let clock = Instant::now();
         let mut run = HydroRun {
             scheme: kind,
@@ -201,11 +231,9 @@ fn run_all<const D: usize>(
         let outcome = time_loop(
             problem,
             opts,
-            &mut hydro,
+            &mut *stepper,
             &mut run,
             start.0,
-            &mut x,
-            &mut block,
             progress,
             observe.as_deref_mut(),
             &mut pvd,
@@ -223,7 +251,7 @@ fn run_all<const D: usize>(
             }
             Err(e) => return Err(e),
         }
-        run.solves = SolveSummary::of(hydro.records());
+        run.solves = SolveSummary::of(stepper.records());
         run.drifts = Drifts::of(&run.totals, momentum_scale(problem));
         run.seconds = clock.elapsed().as_secs_f64();
         runs.push(run);
@@ -233,8 +261,6 @@ fn run_all<const D: usize>(
     }
     Ok(runs)
 }
-
-use crate::integrate::System;
 
 /// The scale of momentum drifts: sum_i m_i |v_i| at the start.
 fn momentum_scale<const D: usize>(problem: &HydroProblem<D>) -> f64 {
@@ -252,19 +278,20 @@ fn momentum_scale<const D: usize>(problem: &HydroProblem<D>) -> f64 {
 fn time_loop<const D: usize>(
     problem: &HydroProblem<D>,
     opts: &HydroRunOptions,
-    hydro: &mut Hydro<D>,
+    stepper: &mut dyn HydroStepper<D>,
     run: &mut HydroRun,
     t0: f64,
-    x: &mut [f64],
-    block: &mut [f64],
     progress: &mut dyn FnMut(HydroProgress),
     mut observe: Option<&mut (dyn FnMut(&Snapshot) + '_)>,
     pvd: &mut Vec<(f64, String)>,
 ) -> Result<()> {
     let start = Instant::now();
     let kind = run.scheme;
-    let mut integrator = Integrator::new(opts.integrator, x.len(), block.len());
-    let layout = hydro.layout();
+    let layout = Layout {
+        n: problem.masses.len(),
+        dim: D,
+        alpha: opts.hydro.viscosity.evolves(),
+    };
     let stopped = |t: f64, step: usize, e: Error| Error::RunStopped {
         scheme: kind.name().into(),
         t,
@@ -282,53 +309,65 @@ fn time_loop<const D: usize>(
     loop {
         let is_diag = t >= next_diag - eps;
         let is_snap = snapshots.iter().any(|&s| (s - t).abs() <= eps);
-        hydro.apply_sink(x, block)?;
-        hydro
-            .prepare(t, x, block, is_diag)
+        let is_last = t >= opts.t_end - eps;
+        stepper
+            .prepare(t, is_diag)
             .map_err(|e| stopped(t, run.steps, e))?;
-        if is_diag {
-            let ev = hydro.evaluated();
-            run.output_residual_inf = run.output_residual_inf.max(ev.true_residual_inf);
+        let view = if is_diag || is_snap || is_last {
+            Some(stepper.view()?)
+        } else {
+            None
+        };
+        if let (true, Some(view)) = (is_diag, &view) {
+            run.output_residual_inf = run.output_residual_inf.max(stepper.residual_inf());
             if let Some(rho0) = problem.density {
-                run.times.push(DensityError::of(t, &ev.rho, rho0));
+                run.times.push(DensityError::of(t, &view.rho, rho0));
             }
-            run.totals.push(hydro.totals(t, x, block, &problem.centre));
+            run.totals.push(Totals::of::<D>(
+                t,
+                &view.x,
+                &problem.masses,
+                layout.velocities(&view.block),
+                layout.energies(&view.block),
+                opts.hydro.gravity.as_ref(),
+                &problem.centre,
+            ));
             k_diag += 1.0;
             next_diag = k_diag * opts.diag_every;
         }
-        let written = is_snap && opts.out.is_some();
-        if (is_diag || is_snap) && (observe.is_some() || written) {
-            let snap = snapshot(opts, hydro, kind, x, block, t, run.steps);
-            if let Some(f) = observe.as_deref_mut() {
-                f(&snap);
-            }
-            if let (true, Some(out)) = (written, &opts.out) {
-                let stem = hydro_snapshot_stem(kind, t);
-                write_snapshot(&out.join("snapshots").join(format!("{stem}.csv")), &snap)?;
-                if opts.vtk {
-                    write_vtk(&out.join("snapshots").join(format!("{stem}.vtu")), &snap)?;
-                    pvd.push((t, format!("snapshots/{stem}.vtu")));
+        if let (true, Some(view)) = (is_diag || is_snap, &view) {
+            let written = is_snap && opts.out.is_some();
+            let mut wrote = Ok(());
+            if observe.is_some() || written {
+                let residual = stepper.residual_inf();
+                let snap = snapshot(opts, problem, layout, kind, view, (t, run.steps, residual));
+                if let Some(f) = observe.as_deref_mut() {
+                    f(&snap);
+                }
+                if let (true, Some(out)) = (written, &opts.out) {
+                    wrote = write_all(out, opts.vtk, kind, t, &snap, pvd);
                 }
             }
+            // Only the first process writes; every process learns how that went.
+            stepper.settle(wrote)?;
         }
-        let records = hydro.records();
         progress(HydroProgress {
             scheme: kind,
             t,
             t_end: opts.t_end,
             steps: run.steps,
             seconds: start.elapsed().as_secs_f64(),
-            mean_iterations: SolveSummary::of(records).iterations_mean,
+            mean_iterations: SolveSummary::of(stepper.records()).iterations_mean,
         });
-        if t >= opts.t_end - eps {
-            let ev = hydro.evaluated();
+        if is_last {
+            let view = view.expect("taken at the end");
             run.last = Some(FinalState {
-                positions: x.to_vec(),
-                v: layout.velocities(block).to_vec(),
-                xdot: ev.xdot.clone(),
-                u: layout.energies(block).to_vec(),
-                rho: ev.rho.clone(),
-                p: ev.p.clone(),
+                v: layout.velocities(&view.block).to_vec(),
+                u: layout.energies(&view.block).to_vec(),
+                positions: view.x,
+                xdot: view.xdot,
+                rho: view.rho,
+                p: view.p,
             });
             break;
         }
@@ -339,7 +378,7 @@ fn time_loop<const D: usize>(
                 target = s;
             }
         }
-        let mut dt = hydro.timestep(opts.dt_max);
+        let mut dt = stepper.timestep(opts.dt_max)?;
         let floor = opts.dt_floor * *first_dt.get_or_insert(dt);
         if dt < floor {
             let e = Error::TimeStepCollapse { dt, floor };
@@ -349,29 +388,42 @@ fn time_loop<const D: usize>(
         if land {
             dt = target - t;
         }
-        integrator
-            .step(hydro, t, dt, x, block)
-            .map_err(|e| stopped(t, run.steps, e))?;
+        stepper.step(t, dt).map_err(|e| stopped(t, run.steps, e))?;
         run.steps += 1;
         t = if land { target } else { t + dt };
     }
     Ok(())
 }
 
-/// The prepared state as a snapshot.
+/// Writes a snapshot time's files: the CSV (and VTK, listed in `pvd`).
+fn write_all(
+    out: &std::path::Path,
+    vtk: bool,
+    kind: SchemeKind,
+    t: f64,
+    snap: &Snapshot,
+    pvd: &mut Vec<(f64, String)>,
+) -> Result<()> {
+    let stem = hydro_snapshot_stem(kind, t);
+    write_snapshot(&out.join("snapshots").join(format!("{stem}.csv")), snap)?;
+    if vtk {
+        write_vtk(&out.join("snapshots").join(format!("{stem}.vtu")), snap)?;
+        pvd.push((t, format!("snapshots/{stem}.vtu")));
+    }
+    Ok(())
+}
+
+/// The whole state at (t, step) as a snapshot, with the true residual of its evaluation.
 fn snapshot<const D: usize>(
     opts: &HydroRunOptions,
-    hydro: &Hydro<D>,
+    problem: &HydroProblem<D>,
+    layout: Layout,
     kind: SchemeKind,
-    x: &[f64],
-    block: &[f64],
-    t: f64,
-    step: usize,
+    view: &HydroView,
+    (t, step, residual): (f64, usize, f64),
 ) -> Snapshot {
-    let layout = hydro.layout();
-    let ev = hydro.evaluated();
-    let domain = hydro.scheme().domain();
-    let visc = hydro.options().viscosity;
+    let domain = &problem.domain;
+    let visc = opts.hydro.viscosity;
     let kernel = Kernel::new(opts.kernel, D).expect("checked at the start of the run");
     let n = layout.n;
     Snapshot {
@@ -385,12 +437,7 @@ fn snapshot<const D: usize>(
                 name: kernel.name().into(),
                 support_over_h: kernel.support_over_h(),
             },
-            h: hydro
-                .scheme()
-                .smoothing_lengths()
-                .iter()
-                .copied()
-                .fold(0.0, f64::max),
+            h: problem.h.iter().copied().fold(0.0, f64::max),
             n,
             time: t,
             step,
@@ -400,19 +447,19 @@ fn snapshot<const D: usize>(
             solver: opts.solver.solver.name().into(),
             precond: opts.solver.precond_for(D, n).name().into(),
             tol: opts.solver.krylov.rtol,
-            true_residual_inf: ev.true_residual_inf,
+            true_residual_inf: residual,
             viscosity: Some(visc.switch.name().into()),
         },
-        positions: x.to_vec(),
-        masses: hydro.masses().to_vec(),
-        h: hydro.scheme().smoothing_lengths().to_vec(),
-        rho: ev.rho.clone(),
-        v: layout.velocities(block).to_vec(),
-        xdot: ev.xdot.clone(),
+        positions: view.x.clone(),
+        masses: problem.masses.clone(),
+        h: problem.h.clone(),
+        rho: view.rho.clone(),
+        v: layout.velocities(&view.block).to_vec(),
+        xdot: view.xdot.clone(),
         hydro: Some(HydroColumns {
-            u: layout.energies(block).to_vec(),
-            p: ev.p.clone(),
-            alpha: visc.evolves().then(|| layout.alphas(block).to_vec()),
+            u: layout.energies(&view.block).to_vec(),
+            p: view.p.clone(),
+            alpha: visc.evolves().then(|| layout.alphas(&view.block).to_vec()),
         }),
     }
 }

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 
+use crate::distributed::Processes;
 use crate::error::{check_positive_value, Error, Result};
 use crate::geometry::Domain;
 use crate::hydro::HydroOptions;
@@ -54,6 +55,11 @@ pub struct HydroRunOptions {
     /// there with [`HydroRun::stopped`](super::hydro::HydroRun::stopped) set and its diagnostics kept, and the next scheme
     /// runs; otherwise the whole call fails with [`Error::RunStopped`].
     pub keep_stopped: bool,
+    /// The processes the run is spread over (default: this one alone). Every process
+    /// computes the same diagnostics and results; only the first writes files: set it with
+    /// [`HydroRunOptions::spread_over`], which clears `out` on the others.
+    #[serde(skip)]
+    pub processes: Processes,
 }
 
 impl Default for HydroRunOptions {
@@ -75,6 +81,7 @@ impl Default for HydroRunOptions {
             restart: None,
             dt_floor: 0.0,
             keep_stopped: false,
+            processes: Processes::default(),
         }
     }
 }
@@ -88,6 +95,16 @@ pub fn hydro_solver(mut solver: VelocitySolverOptions) -> VelocitySolverOptions 
 }
 
 impl HydroRunOptions {
+    /// These options spread over `processes`, `out` kept by the process that writes (the
+    /// first) and cleared on the others, so that each file is written once.
+    pub fn spread_over(mut self, processes: Processes) -> Self {
+        if !processes.writes() {
+            self.out = None;
+        }
+        self.processes = processes;
+        self
+    }
+
     /// The adiabatic index of the ideal gas `problem` needs (an error for another equation of
     /// state).
     pub fn ideal_gamma(&self, problem: &str) -> Result<f64> {

@@ -6,13 +6,14 @@
 use std::sync::Arc;
 
 use lmc_sph::distributed::{
-    gather_counts, keys_of, run_shear_distributed, Comm, DistributedOperator, DistributedOptions,
-    DistributedSolver, DistributedStepper, LocalSystem, MpiComm, OwnedParticles,
+    gather_counts, keys_of, Comm, DistributedOperator, DistributedOptions, DistributedSolver,
+    LocalSystem, MpiComm, OwnedParticles,
 };
 use lmc_sph::operator::{self, Form, Strategy};
 use lmc_sph::prelude::*;
 use lmc_sph::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
 use lmc_sph::run::{run_shear, ShearOptions};
+use lmc_sph::run::{run_shear_distributed, DistributedStepper};
 use lmc_sph::scheme::SchemeKind;
 
 type Check = fn(&Arc<dyn Comm>);

@@ -5,13 +5,19 @@
 use std::sync::Arc;
 
 use lmc_sph::distributed::{
-    imbalance, keys_of, run_shear_distributed, Comm, Decomposition, DistributedOperator,
-    DistributedOptions, DistributedSolver, LocalSystem, OwnedParticles, SelfComm,
+    imbalance, keys_of, Comm, Decomposition, DistributedOperator, DistributedOptions,
+    DistributedSolver, LocalSystem, OwnedParticles, Processes, SelfComm,
 };
+use lmc_sph::hydro::{ViscosityOptions, ViscositySwitch};
 use lmc_sph::neighbours::hilbert_keys;
 use lmc_sph::operator::{self, Form, Strategy};
 use lmc_sph::prelude::*;
 use lmc_sph::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
+use lmc_sph::problems::{KhSetup, RingSetup};
+use lmc_sph::run::hydro::{run_hydro, HydroProblem, HydroRun, HydroRunOptions};
+use lmc_sph::run::kh::kh_problem;
+use lmc_sph::run::ring::{ring_physics, ring_problem};
+use lmc_sph::run::run_shear_distributed;
 use lmc_sph::run::{run_shear, ShearOptions};
 
 fn config() -> Configuration<2> {
@@ -126,4 +132,75 @@ fn the_decomposition_cuts_the_curve_into_equal_counts() {
     assert!((imbalance(&[12, 8, 10]) - 0.2).abs() < 1e-15);
     // More processes than particles is refused, not hung on.
     assert!(Decomposition::balanced(&SelfComm, &[], 2).is_err());
+}
+
+/// The runs of `problem` under `opts`, on the plain path and spread over one process.
+fn plain_and_spread(problem: &HydroProblem<2>, opts: &HydroRunOptions) -> [Vec<HydroRun>; 2] {
+    let spread = opts
+        .clone()
+        .spread_over(Processes::over(Arc::new(SelfComm)));
+    [opts, &spread].map(|o| run_hydro(problem, o, Par::Rayon, &mut |_| {}).unwrap())
+}
+
+/// Every final field, the totals and the solves of two runs agree bit for bit.
+fn assert_same_runs(a: &[HydroRun], b: &[HydroRun], what: &str) {
+    assert_eq!(a.len(), b.len());
+    for (a, b) in a.iter().zip(b) {
+        let (fa, fb) = (a.last.as_ref().unwrap(), b.last.as_ref().unwrap());
+        let scheme = a.scheme;
+        assert_eq!(fa.positions, fb.positions, "{what} {scheme}: positions");
+        assert_eq!(fa.v, fb.v, "{what} {scheme}: v");
+        assert_eq!(fa.u, fb.u, "{what} {scheme}: u");
+        assert_eq!(fa.xdot, fb.xdot, "{what} {scheme}: xdot");
+        assert_eq!(fa.rho, fb.rho, "{what} {scheme}: rho");
+        assert_eq!(fa.p, fb.p, "{what} {scheme}: p");
+        assert_eq!(a.steps, b.steps, "{what} {scheme}: steps");
+        assert_eq!(a.totals, b.totals, "{what} {scheme}: totals");
+        assert_eq!(
+            a.solves.iterations_mean, b.solves.iterations_mean,
+            "{what} {scheme}: iterations"
+        );
+        assert_eq!(a.output_residual_inf, b.output_residual_inf);
+        assert!(a.steps > 2, "{what} {scheme}: a run of a few steps");
+    }
+}
+
+#[test]
+fn one_process_hydro_runs_are_the_plain_ones_bit_for_bit() {
+    // Kelvin–Helmholtz: a periodic box, an ideal gas, constant alpha; both schemes.
+    let kh = kh_problem(
+        &KhSetup {
+            n_side: 24,
+            ..Default::default()
+        },
+        1.0,
+    )
+    .unwrap();
+    let opts = HydroRunOptions {
+        t_end: 0.02,
+        diag_every: 0.01,
+        ..Default::default()
+    };
+    let [a, b] = plain_and_spread(&kh, &opts);
+    assert_same_runs(&a, &b, "kh");
+    // A ring: an open box, point-mass gravity, isothermal; alpha evolved by Cullen & Dehnen
+    // (the state carries alpha, a neighbour reads grad v and the acceleration) and the
+    // Balsara factor.
+    let setup = RingSetup {
+        n: 400,
+        ..Default::default()
+    };
+    let ring = ring_problem(&setup, 0.8).unwrap();
+    for switch in [ViscositySwitch::CullenDehnen, ViscositySwitch::Balsara] {
+        let mut opts = HydroRunOptions {
+            t_end: 0.01,
+            diag_every: 0.005,
+            dt_max: 0.002,
+            ..Default::default()
+        };
+        opts.hydro.viscosity = ViscosityOptions::for_switch(switch);
+        ring_physics(&setup, &ring, &mut opts);
+        let [a, b] = plain_and_spread(&ring, &opts);
+        assert_same_runs(&a, &b, switch.name());
+    }
 }

@@ -6,7 +6,7 @@ use lmc_sph::run::gresho::{run_gresho, GreshoOptions};
 
 use crate::hydro_args::{print_conservation, HydroArgs};
 use crate::parse::count;
-use crate::Failure;
+use crate::{speaks, Failure, Processes};
 
 /// Flags of `lmc-sph gresho`.
 #[derive(Debug, Clone, Args)]
@@ -28,7 +28,7 @@ pub struct GreshoArgs {
 }
 
 /// Runs `lmc-sph gresho`.
-pub fn run(args: &GreshoArgs) -> std::result::Result<(), Failure> {
+pub fn run(args: &GreshoArgs, procs: &Processes) -> std::result::Result<(), Failure> {
     args.hydro.single_viscosity("gresho")?;
     let opts = GreshoOptions {
         n: args.n,
@@ -37,7 +37,7 @@ pub fn run(args: &GreshoArgs) -> std::result::Result<(), Failure> {
         n_max: args.n_max,
         run: args
             .hydro
-            .options(&GreshoOptions::default().run, "out/gresho"),
+            .options(&GreshoOptions::default().run, "out/gresho", procs),
     };
     let (bar, mut progress) = args.hydro.progress();
     let result = args
@@ -47,6 +47,9 @@ pub fn run(args: &GreshoArgs) -> std::result::Result<(), Failure> {
         .install(|| run_gresho(&opts, Par::Rayon, &mut progress));
     bar.finish_and_clear();
     let r = result??;
+    if !speaks(procs) {
+        return Ok(());
+    }
     println!("Gresho–Chan vortex: N = {}, t = {}", opts.n, opts.run.t_end);
     println!();
     println!(

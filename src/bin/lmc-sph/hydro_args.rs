@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use lmc_sph::distributed::Processes;
 use lmc_sph::hydro::{EquationOfState, HydroOptions, ViscosityOptions, ViscositySwitch};
 use lmc_sph::integrate::IntegratorKind;
 use lmc_sph::prelude::*;
@@ -73,7 +74,13 @@ pub struct HydroArgs {
 impl HydroArgs {
     /// The library's options over the problem's `defaults` (its end time, kernel and h factor),
     /// writing to `out` unless --out says otherwise.
-    pub fn options(&self, defaults: &HydroRunOptions, out: &str) -> HydroRunOptions {
+    /// Spread over `procs` under mpirun (the first process writes `out`).
+    pub fn options(
+        &self,
+        defaults: &HydroRunOptions,
+        out: &str,
+        procs: &crate::Processes,
+    ) -> HydroRunOptions {
         let t_end = defaults.t_end;
         let viscosity = self.viscosities(&[defaults.hydro.viscosity])[0];
         HydroRunOptions {
@@ -96,6 +103,7 @@ impl HydroArgs {
             restart: self.restart.clone(),
             ..defaults.clone()
         }
+        .spread_over(procs.clone().map_or_else(Default::default, Processes::over))
     }
 
     /// The viscosities asked for (`defaults` without --viscosity), each with --alpha when

@@ -7,7 +7,7 @@ use lmc_sph::run::kh::{run_kh, KhOptions, KH_FIT};
 
 use crate::hydro_args::{print_conservation, stopped, HydroArgs};
 use crate::parse::count;
-use crate::Failure;
+use crate::{speaks, Failure, Processes};
 
 /// Flags of `lmc-sph kh`.
 #[derive(Debug, Clone, Args)]
@@ -23,7 +23,7 @@ pub struct KhArgs {
 }
 
 /// Runs `lmc-sph kh`.
-pub fn run(args: &KhArgs) -> std::result::Result<(), Failure> {
+pub fn run(args: &KhArgs, procs: &Processes) -> std::result::Result<(), Failure> {
     args.hydro.single_viscosity("kh")?;
     let side = (args.n as f64).sqrt().round() as usize;
     if side * side != args.n {
@@ -33,7 +33,7 @@ pub fn run(args: &KhArgs) -> std::result::Result<(), Failure> {
         )));
     }
     let defaults = KhOptions::default();
-    let mut run = args.hydro.options(&defaults.run, "out/kh");
+    let mut run = args.hydro.options(&defaults.run, "out/kh", procs);
     run.diag_every = defaults.run.diag_every;
     let opts = KhOptions {
         setup: KhSetup {
@@ -51,6 +51,9 @@ pub fn run(args: &KhArgs) -> std::result::Result<(), Failure> {
         .install(|| run_kh(&opts, Par::Rayon, &mut progress));
     bar.finish_and_clear();
     let r = result??;
+    if !speaks(procs) {
+        return Ok(());
+    }
     println!(
         "Kelvin–Helmholtz: N = {}, t = {}, growth rate fitted over {:?}",
         r.n, opts.run.t_end, KH_FIT

@@ -9,7 +9,7 @@ use lmc_sph::run::ring::{run_ring, RingOptions};
 
 use crate::hydro_args::{print_conservation, stopped, HydroArgs};
 use crate::parse::count;
-use crate::Failure;
+use crate::{speaks, Failure, Processes};
 
 /// Which disc `ring` runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -38,9 +38,9 @@ pub struct RingArgs {
 }
 
 /// Runs `lmc-sph ring`.
-pub fn run(args: &RingArgs) -> std::result::Result<(), Failure> {
+pub fn run(args: &RingArgs, procs: &Processes) -> std::result::Result<(), Failure> {
     if args.disc == Disc::Hopkins {
-        return run_hopkins(args);
+        return run_hopkins(args, procs);
     }
     if args.hydro.t_end.is_some() {
         return Err(Failure::Input(lmc_sph::error::Error::invalid(
@@ -56,7 +56,7 @@ pub fn run(args: &RingArgs) -> std::result::Result<(), Failure> {
         },
         orbits: args.orbits.unwrap_or(defaults.orbits),
         viscosities: args.hydro.viscosities(&defaults.viscosities),
-        run: args.hydro.options(&defaults.run, "out/ring"),
+        run: args.hydro.options(&defaults.run, "out/ring", procs),
     };
     let (bar, mut progress) = args.hydro.progress();
     let result = args
@@ -66,6 +66,9 @@ pub fn run(args: &RingArgs) -> std::result::Result<(), Failure> {
         .install(|| run_ring(&opts, Par::Rayon, &mut progress));
     bar.finish_and_clear();
     let r = result??;
+    if !speaks(procs) {
+        return Ok(());
+    }
     println!(
         "Keplerian ring: N = {}, {} orbits of period {:.4}",
         r.n, opts.orbits, r.period
@@ -100,7 +103,7 @@ pub fn run(args: &RingArgs) -> std::result::Result<(), Failure> {
 }
 
 /// Runs `lmc-sph ring --disc hopkins`.
-fn run_hopkins(args: &RingArgs) -> std::result::Result<(), Failure> {
+fn run_hopkins(args: &RingArgs, procs: &Processes) -> std::result::Result<(), Failure> {
     if args.orbits.is_some() {
         return Err(Failure::Input(lmc_sph::error::Error::invalid(
             "orbits",
@@ -114,7 +117,7 @@ fn run_hopkins(args: &RingArgs) -> std::result::Result<(), Failure> {
         let area = std::f64::consts::PI * (setup.outer.powi(2) - setup.inner.powi(2));
         setup.spacing = (area / n as f64).sqrt();
     }
-    let mut run = args.hydro.options(&defaults.run, "out/disc");
+    let mut run = args.hydro.options(&defaults.run, "out/disc", procs);
     run.diag_every = (run.t_end / 20.0).min(defaults.run.diag_every);
     let opts = DiscOptions {
         setup,
@@ -129,6 +132,9 @@ fn run_hopkins(args: &RingArgs) -> std::result::Result<(), Failure> {
         .install(|| run_disc(&opts, Par::Rayon, &mut progress));
     bar.finish_and_clear();
     let r = result??;
+    if !speaks(procs) {
+        return Ok(());
+    }
     println!(
         "Hopkins disc: N = {}, t = {} ({:.1} orbits at r = 1)",
         r.n,

@@ -4,11 +4,12 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use lmc_sph::distributed::{run_shear_distributed, DistributedOptions, Overlap};
+use lmc_sph::distributed::{DistributedOptions, Overlap};
 use lmc_sph::gradient::GradientKind;
 use lmc_sph::integrate::IntegratorKind;
 use lmc_sph::prelude::*;
 use lmc_sph::problems::Arrangement;
+use lmc_sph::run::run_shear_distributed;
 use lmc_sph::run::{run_shear, ShearOptions, ShearResult};
 use lmc_sph::scheme::VelocityMode;
 

@@ -5,7 +5,7 @@ use lmc_sph::prelude::*;
 use lmc_sph::run::sod::{run_sod, SodOptions, SOD_H_FACTOR_3D};
 
 use crate::hydro_args::{print_conservation, HydroArgs};
-use crate::Failure;
+use crate::{speaks, Failure, Processes};
 
 /// Flags of `lmc-sph sod`.
 #[derive(Debug, Clone, Args)]
@@ -28,7 +28,7 @@ pub struct SodArgs {
 }
 
 /// Runs `lmc-sph sod`.
-pub fn run(args: &SodArgs) -> std::result::Result<(), Failure> {
+pub fn run(args: &SodArgs, procs: &Processes) -> std::result::Result<(), Failure> {
     args.hydro.single_viscosity("sod")?;
     let mut defaults = SodOptions::default().run;
     if args.dim == 3 {
@@ -38,7 +38,7 @@ pub fn run(args: &SodArgs) -> std::result::Result<(), Failure> {
         nx: args.nx,
         ny: args.ny,
         smooth: args.smooth,
-        run: args.hydro.options(&defaults, "out/sod"),
+        run: args.hydro.options(&defaults, "out/sod", procs),
     };
     let (bar, mut progress) = args.hydro.progress();
     let result = args.hydro.solve.threads.install(|| match args.dim {
@@ -47,6 +47,9 @@ pub fn run(args: &SodArgs) -> std::result::Result<(), Failure> {
     });
     bar.finish_and_clear();
     let r = result??;
+    if !speaks(procs) {
+        return Ok(());
+    }
     println!(
         "Sod shock tube, {}D: nx = {}, {} across, t = {}, exact p* = {:.5}, v* = {:.5}",
         args.dim, opts.nx, opts.ny, opts.run.t_end, r.star.0, r.star.1

@@ -11,14 +11,14 @@
 
 use std::sync::Arc;
 
-use super::comm::{gather_counts, max_over_ranks, Comm};
-use super::decomposition::{imbalance, keys_of, Decomposition};
-use super::local::LocalSystem;
-use super::operator::DistributedOperator;
-use super::owned::OwnedParticles;
-use super::schwarz::Overlap;
-use super::solve::{global_residual, DistributedSolver};
+use super::shear::{run_shear_with, shear_snapshot, Progress, ShearStart, ShearStepper};
+use super::{ShearOptions, ShearResult};
 use crate::diagnostics::SolveRecord;
+use crate::distributed::{
+    agree, gather_counts, global_residual, max_over_ranks, Comm, Decomposition,
+    DistributedOperator, DistributedOptions, DistributedSolver, LocalSystem, MigrationStats,
+    OwnedParticles,
+};
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
 use crate::integrate::{Integrator, System};
@@ -27,42 +27,7 @@ use crate::kernel::Kernel;
 use crate::operator::{self, Form, Strategy};
 use crate::par::Par;
 use crate::problems::shear_velocity;
-use crate::run::shear::{run_shear_with, shear_snapshot, Progress, ShearStart, ShearStepper};
-use crate::run::{ShearOptions, ShearResult};
 use crate::scheme::{SchemeKind, VelocityMode};
-
-/// How a distributed run decomposes and rebalances.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DistributedOptions {
-    /// Re-cut the curve when max / mean − 1 of the particle counts exceeds this (10 %).
-    pub rebalance_threshold: f64,
-    /// The largest halo, in own particles, before a decomposition is refused as too fine
-    /// for the kernel's reach (4).
-    pub max_halo_ratio: f64,
-    /// The preconditioner's overlap; `None`: [`Overlap::default_for`] the solver.
-    pub overlap: Option<Overlap>,
-}
-
-impl Default for DistributedOptions {
-    fn default() -> Self {
-        DistributedOptions {
-            rebalance_threshold: 0.10,
-            max_halo_ratio: 4.0,
-            overlap: None,
-        }
-    }
-}
-
-/// What a distributed run did to its particles, per scheme (the same on every process).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct MigrationStats {
-    /// Particles that changed process, over the run.
-    pub migrated: usize,
-    /// Re-cuts of the curve after the first.
-    pub rebalances: usize,
-    /// The largest halo over processes and configurations.
-    pub max_halo: usize,
-}
 
 /// [`run_shear`](crate::run::run_shear) over the processes of `comm`: the same options, the
 /// same result on every process (process 0 writes the outputs). Only the prescribed
@@ -184,7 +149,7 @@ impl<const D: usize> DistributedStepper<D> {
         dist: DistributedOptions,
         par: Par,
     ) -> Result<Self> {
-        let pos = crate::run::shear::initial_positions::<D>(opts)?;
+        let pos = super::shear::initial_positions::<D>(opts)?;
         let p = crate::problems::unit_box_particles(pos, opts.h_factor)?;
         let x: Vec<f64> = p.positions().iter().flatten().copied().collect();
         let v: Vec<f64> = p.positions().iter().flat_map(shear_velocity::<D>).collect();
@@ -250,23 +215,16 @@ impl<const D: usize> DistributedStepper<D> {
         Ok(local)
     }
 
-    /// After a step: particles to their owners; the curve re-cut (and a second migration)
-    /// when the counts are more than the threshold apart. Collective.
+    /// After a step: particles to their owners, the curve re-cut when the counts drift
+    /// apart. Collective.
     fn migrate(&mut self) -> Result<()> {
-        let comm = &*self.comm;
-        let mut moved = self
-            .own
-            .migrate(comm, &self.decomposition, self.domain.lengths())?;
-        let counts = gather_counts(comm, self.own.len());
-        if imbalance(&counts) > self.dist.rebalance_threshold {
-            let keys = keys_of::<D>(&self.own.x, self.domain.lengths())?;
-            self.decomposition = Decomposition::balanced(comm, &keys, D)?;
-            moved += self
-                .own
-                .migrate(comm, &self.decomposition, self.domain.lengths())?;
-            self.stats.rebalances += 1;
-        }
-        self.stats.migrated += gather_counts(comm, moved).iter().sum::<usize>();
+        self.own.migrate_balanced(
+            &*self.comm,
+            &mut self.decomposition,
+            &self.domain,
+            self.dist.rebalance_threshold,
+            &mut self.stats,
+        )?;
         let len = self.own.x.len();
         if self.integrator.position_len() != len {
             self.integrator = Integrator::new(self.integrator.method(), len, len);
@@ -293,24 +251,7 @@ impl<const D: usize> System for DistributedStepper<D> {
     }
 
     fn project(&mut self, x: &mut [f64]) -> Result<()> {
-        let mut failed = None;
-        for (index, p) in x.chunks_exact_mut(D).enumerate() {
-            for (axis, c) in p.iter_mut().enumerate() {
-                let value = *c;
-                match self.domain.wrap_coordinate(axis, value) {
-                    Some(w) => *c = w,
-                    None => {
-                        failed.get_or_insert(Error::CannotWrap {
-                            index,
-                            axis,
-                            value,
-                            length: self.domain.lengths()[axis],
-                        });
-                    }
-                }
-            }
-        }
-        super::comm::agree(&*self.comm, failed.map_or(Ok(()), Err))
+        agree(&*self.comm, self.domain.wrap_flat(x))
     }
 }
 
@@ -328,7 +269,7 @@ impl<const D: usize> ShearStepper<D> for DistributedStepper<D> {
         let local = local?;
         let check = match kind {
             SchemeKind::MassConserving => {
-                let a = super::comm::agree(
+                let a = agree(
                     &*self.comm,
                     operator::build(&local.config, Strategy::OnTheFly, Form::Average),
                 )?;
@@ -419,6 +360,6 @@ impl<const D: usize> ShearStepper<D> for DistributedStepper<D> {
     }
 
     fn settle(&mut self, written: Result<()>) -> Result<()> {
-        super::comm::agree(&*self.comm, written)
+        agree(&*self.comm, written)
     }
 }
