@@ -7,11 +7,16 @@ use std::sync::Arc;
 
 use lmc_sph::distributed::{
     gather_counts, keys_of, Comm, DistributedOperator, DistributedOptions, DistributedSolver,
-    LocalSystem, MpiComm, OwnedParticles,
+    LocalSystem, MpiComm, OwnedParticles, Processes,
 };
+use lmc_sph::hydro::{ViscosityOptions, ViscositySwitch};
 use lmc_sph::operator::{self, Form, Strategy};
 use lmc_sph::prelude::*;
 use lmc_sph::problems::{arrange, shear_map, shear_velocity, unit_box_particles, Arrangement};
+use lmc_sph::problems::{KhSetup, RingSetup};
+use lmc_sph::run::hydro::{run_hydro, HydroProblem, HydroRunOptions};
+use lmc_sph::run::kh::kh_problem;
+use lmc_sph::run::ring::{ring_physics, ring_problem};
 use lmc_sph::run::{run_shear, ShearOptions};
 use lmc_sph::run::{run_shear_distributed, DistributedStepper};
 use lmc_sph::scheme::SchemeKind;
@@ -20,7 +25,7 @@ type Check = fn(&Arc<dyn Comm>);
 
 fn main() {
     let comm: Arc<dyn Comm> = Arc::new(MpiComm::init().expect("MPI starts"));
-    let checks: [(&str, Check); 6] = [
+    let checks: [(&str, Check); 7] = [
         ("operator_rows_equal_the_one_process_rows", operator_rows),
         ("solve_meets_the_tolerance_and_matches_one_process", solve),
         ("particles_migrate_without_loss_or_duplicate", migration),
@@ -33,6 +38,7 @@ fn main() {
             too_many_processes,
         ),
         ("a_halo_too_wide_fails_everywhere", halo_too_wide),
+        ("hydro_runs_match_one_process", hydro),
     ];
     for (name, check) in checks {
         check(&comm);
@@ -359,4 +365,95 @@ fn halo_too_wide(comm: &Arc<dyn Comm>) {
     let r = run_shear_distributed::<2>(&opts, comm.clone(), &dist, Par::Rayon, &mut |_| {});
     let e = r.expect_err("refused on every process");
     assert!(e.to_string().contains("halo"), "{e}");
+}
+
+/// The hydrodynamic runs spread over the processes against the one-process runs: the
+/// standard scheme's final state and totals bit for bit (the rows are the one-process rows
+/// and the time step the one-process rule on exact maxima); the mass-conserving scheme's
+/// solves within the tolerance, its final densities no farther from one process than a
+/// change of preconditioner takes the one-process run; a rerun with the same P the same bits.
+fn hydro(comm: &Arc<dyn Comm>) {
+    fn compare(
+        comm: &Arc<dyn Comm>,
+        what: &str,
+        problem: &HydroProblem<2>,
+        opts: &HydroRunOptions,
+    ) {
+        let go = |o: &HydroRunOptions| run_hydro(problem, o, Par::Rayon, &mut |_| {}).unwrap();
+        let one = go(opts);
+        let mut other = opts.clone();
+        other.solver.precond = Some(PrecondKind::Ic1);
+        let one_ic1 = go(&other);
+        let spread = opts.clone().spread_over(Processes::over(comm.clone()));
+        let (a, b) = (go(&spread), go(&spread));
+        let tol = opts.solver.krylov.rtol;
+        for (((ra, rb), r1), r2) in a.iter().zip(&b).zip(&one).zip(&one_ic1) {
+            let (fa, fb) = (ra.last.as_ref().unwrap(), rb.last.as_ref().unwrap());
+            let (f1, f2) = (r1.last.as_ref().unwrap(), r2.last.as_ref().unwrap());
+            assert_eq!(
+                (&fa.positions, &fa.rho, &fa.v),
+                (&fb.positions, &fb.rho, &fb.v)
+            );
+            assert_eq!(ra.steps, r1.steps, "{what} {}: steps", ra.scheme);
+            assert!(ra.steps > 2);
+            let dev = |x: &[f64], y: &[f64]| {
+                x.iter()
+                    .zip(y)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max)
+            };
+            let (dist_dev, pc_dev) = (dev(&fa.rho, &f1.rho), dev(&f2.rho, &f1.rho));
+            if comm.size() == 1 || ra.scheme == SchemeKind::Standard {
+                assert_eq!(fa.positions, f1.positions, "{what} {}", ra.scheme);
+                assert_eq!((&fa.v, &fa.u), (&f1.v, &f1.u), "{what} {}", ra.scheme);
+                assert_eq!(fa.rho, f1.rho, "{what} {}", ra.scheme);
+                assert_eq!(ra.totals, r1.totals, "{what} {}", ra.scheme);
+            } else {
+                assert!(ra.solves.max_true_residual <= tol, "{what}");
+                assert!(ra.output_residual_inf <= tol, "{what}");
+                assert!(
+                    dist_dev <= 10.0 * pc_dev + 1e-12,
+                    "{what}: {dist_dev} vs {pc_dev}"
+                );
+            }
+            if comm.rank() == 0 {
+                println!(
+                    "   {what} {}: |rho - one process| = {dist_dev:.2e} (ic1 for ic0: {pc_dev:.2e}), \
+                     iterations {:.2} (one process {:.2})",
+                    ra.scheme, ra.solves.iterations_mean, r1.solves.iterations_mean
+                );
+            }
+        }
+    }
+    // Kelvin–Helmholtz: periodic, an ideal gas, constant alpha.
+    let kh = kh_problem(
+        &KhSetup {
+            n_side: 32,
+            ..Default::default()
+        },
+        1.0,
+    )
+    .unwrap();
+    let opts = HydroRunOptions {
+        t_end: 0.03,
+        diag_every: 0.01,
+        ..Default::default()
+    };
+    compare(comm, "kh", &kh, &opts);
+    // A ring: an open box, gravity, Cullen & Dehnen's switch (alpha in the state; a
+    // neighbour reads grad v and the acceleration).
+    let setup = RingSetup {
+        n: 600,
+        ..Default::default()
+    };
+    let ring = ring_problem(&setup, 0.8).unwrap();
+    let mut opts = HydroRunOptions {
+        t_end: 0.02,
+        diag_every: 0.01,
+        dt_max: 0.002,
+        ..Default::default()
+    };
+    opts.hydro.viscosity = ViscosityOptions::for_switch(ViscositySwitch::CullenDehnen);
+    ring_physics(&setup, &ring, &mut opts);
+    compare(comm, "ring (Cullen-Dehnen)", &ring, &opts);
 }
