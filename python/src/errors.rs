@@ -72,6 +72,7 @@ pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
     }
     let err = SolverError::new_err(msg);
     let stats = stats_of(&e).map(|s| stats_dict(py, s)).transpose();
+    // `stats` is always there: None where the failure carries none.
     match stats.and_then(|s| err.value(py).setattr("stats", s)) {
         Ok(()) => err,
         Err(other) => other,

@@ -36,5 +36,6 @@ fn lmc_sph(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(runs::run_shear, m)?)?;
     m.add_function(wrap_pyfunction!(pool::set_threads, m)?)?;
     m.add_function(wrap_pyfunction!(pool::threads, m)?)?;
+    m.add_function(wrap_pyfunction!(pool::_panic_for_tests, m)?)?;
     Ok(())
 }

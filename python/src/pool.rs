@@ -70,3 +70,9 @@ where
 pub fn value_error(msg: impl Into<String>) -> PyErr {
     PyValueError::new_err(msg.into())
 }
+
+/// Panics on the pool with `message`: the test of [`compute`]'s guard (a `RuntimeError`).
+#[pyfunction]
+pub fn _panic_for_tests(py: Python<'_>, message: String) -> PyResult<()> {
+    compute(py, move || panic!("{message}"))
+}
