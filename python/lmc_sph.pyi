@@ -219,6 +219,24 @@ def run_shear(
     """The paper's shear test with `lmc-sph shear`'s defaults; the summary dict it writes
     as summary.json."""
 
+def run_sod(**options: Any) -> dict[str, Any]:
+    """The Sod shock tube, both schemes (`lmc-sph sod`'s defaults and options: dim, nx, ny,
+    smooth and the shared schemes, kernel, h_factor, integrator, solver, precond, strategy,
+    tol, max_iter, t_end, dt, courant, gamma, viscosity, alpha, out, vtk, restart); the
+    summary dict it writes."""
+
+def run_gresho(**options: Any) -> dict[str, Any]:
+    """The Gresho–Chan vortex (n, seed, convergence, n_max and the shared options)."""
+
+def run_kh(**options: Any) -> dict[str, Any]:
+    """McNally's Kelvin–Helmholtz instability (n, a square count; seed_amplitude; shared)."""
+
+def run_ring(**options: Any) -> dict[str, Any]:
+    """The cold Keplerian ring (n, orbits, viscosity a name or a list; shared, no t_end)."""
+
+def run_disc(**options: Any) -> dict[str, Any]:
+    """Hopkins' uniform disc (n, viscosity a name or a list; shared)."""
+
 def set_threads(threads: int) -> None:
     """Threads of every later call (0: rayon's default, RAYON_NUM_THREADS or one per CPU).
     Any time; a call already running keeps its pool."""

@@ -11,6 +11,7 @@
 mod arrays;
 mod config;
 mod errors;
+mod hydro;
 mod operator;
 mod pool;
 mod problems;
@@ -19,7 +20,15 @@ mod solve;
 
 use pyo3::prelude::*;
 
-/// The module `lmc_sph`.
+/// SPH with local mass conservation (Imaeda & Inutsuka): Eq. (1), A xdot = v, from Python.
+///
+/// `Configuration` (particles in a box with a kernel), its `operator()` (A or S applied by
+/// the Rust code, scipy's LinearOperator interface) and `assemble()` (a
+/// scipy.sparse.csr_matrix); `preconditioner()` (scipy's `M=`); `solve()`; the test
+/// configurations `arrange`, `glass`, `shear_map`, `spatial_order`; the runs `run_shear`,
+/// `run_sod`, `run_gresho`, `run_kh`, `run_ring`, `run_disc` (their summaries as dicts);
+/// `set_threads`, `threads`. Bad input raises ValueError; a solve that stops short raises
+/// SolverError (a RuntimeError) with its statistics in `.stats`.
 #[pymodule]
 fn lmc_sph(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
@@ -34,6 +43,11 @@ fn lmc_sph(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(problems::shear_map, m)?)?;
     m.add_function(wrap_pyfunction!(problems::spatial_order, m)?)?;
     m.add_function(wrap_pyfunction!(runs::run_shear, m)?)?;
+    m.add_function(wrap_pyfunction!(hydro::run_sod, m)?)?;
+    m.add_function(wrap_pyfunction!(hydro::run_gresho, m)?)?;
+    m.add_function(wrap_pyfunction!(hydro::run_kh, m)?)?;
+    m.add_function(wrap_pyfunction!(hydro::run_ring, m)?)?;
+    m.add_function(wrap_pyfunction!(hydro::run_disc, m)?)?;
     m.add_function(wrap_pyfunction!(pool::set_threads, m)?)?;
     m.add_function(wrap_pyfunction!(pool::threads, m)?)?;
     m.add_function(wrap_pyfunction!(pool::_panic_for_tests, m)?)?;

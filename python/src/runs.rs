@@ -28,15 +28,20 @@ impl<'py> Options<'py> {
         })
     }
 
-    /// Takes `key` (converted to `T`), if given and not None.
-    pub fn take<T: FromPyObjectOwned<'py>>(&self, key: &str) -> PyResult<Option<T>> {
+    /// Takes `key` as it was given, if given and not None.
+    pub fn take_any(&self, key: &str) -> PyResult<Option<Bound<'py, PyAny>>> {
         let Some(value) = self.dict.get_item(key)? else {
             return Ok(None);
         };
         self.dict.del_item(key)?;
-        if value.is_none() {
+        Ok((!value.is_none()).then_some(value))
+    }
+
+    /// Takes `key` (converted to `T`), if given and not None.
+    pub fn take<T: FromPyObjectOwned<'py>>(&self, key: &str) -> PyResult<Option<T>> {
+        let Some(value) = self.take_any(key)? else {
             return Ok(None);
-        }
+        };
         value
             .extract::<T>()
             .map(Some)

@@ -118,3 +118,34 @@ def test_a_panic_becomes_a_runtime_error():
         lmc_sph._panic_for_tests("on purpose")
     # The pool survives it.
     assert lmc_sph.arrange("lattice", 16).shape == (16, 2)
+
+
+@pytest.mark.parametrize(
+    "run,options",
+    [
+        (lmc_sph.run_sod, dict(nx=100, ny=12, t_end=0.02)),
+        (lmc_sph.run_gresho, dict(n=256, t_end=0.02)),
+        (lmc_sph.run_kh, dict(n=1024, t_end=0.02)),
+        (lmc_sph.run_ring, dict(n=300, orbits=1, viscosity="balsara", kernel="gaussian", h_factor=0.6)),
+        (lmc_sph.run_disc, dict(n=800, t_end=0.1, viscosity=["balsara"])),
+    ],
+)
+def test_hydro_runs_return_the_summary_they_write(tmp_path, run, options):
+    summary = run(out=str(tmp_path), **options)
+    with open(tmp_path / "summary.json") as f:
+        assert summary == json.load(f)
+    schemes = [r["run"]["scheme"] if "run" in r else r["scheme"] for r in summary["runs"]]
+    assert set(schemes) == {"standard", "mass-conserving"}
+
+
+def test_hydro_run_options_are_checked():
+    with pytest.raises(ValueError, match="takes one switch"):
+        lmc_sph.run_sod(nx=100, ny=12, t_end=0.02, viscosity=["balsara", "constant"])
+    with pytest.raises(ValueError, match="the ring runs `orbits` periods"):
+        lmc_sph.run_ring(n=300, t_end=1.0)
+    with pytest.raises(ValueError, match="not a square count"):
+        lmc_sph.run_kh(n=1000)
+    with pytest.raises(ValueError, match="unknown viscosity 'artificial'"):
+        lmc_sph.run_gresho(n=256, viscosity="artificial")
+    with pytest.raises(ValueError, match="unknown option.*nz"):
+        lmc_sph.run_sod(nz=4)
