@@ -13,7 +13,8 @@ times, best of a few:
 - `config.operator("symmetric", "cached-weights")`: S stored as CSR, against `weights`;
 - `op.matmat(X)` with X of shape (N, 2) (and `matvec` on one column), each strategy,
   against the bench's application of the same strategy and column count; Python's time
-  includes taking the array and handing back a new one.
+  includes taking the array and handing back a new one (rows `out=`: writing into an array
+  given, as the bench writes into its own).
 
 Prints a markdown table (milliseconds, Python / Rust).
 
@@ -86,11 +87,14 @@ def python_times(n, reps):
     t["weights"] = best(lambda: config.operator("symmetric", "cached-weights"), reps)
     x2 = np.random.default_rng(1).standard_normal((n, 2))
     x1 = np.ascontiguousarray(x2[:, 0])
+    y2, y1 = np.empty_like(x2), np.empty_like(x1)
     for strategy in ["cached-weights", "cached-neighbours", "on-the-fly"]:
         op = config.operator("symmetric", strategy)
         t[f"{strategy} × 2"] = best(lambda: op.matmat(x2), reps)
+        t[f"{strategy} × 2, out="] = best(lambda: op.matmat(x2, out=y2), reps)
         if strategy == "cached-weights":
             t[f"{strategy} × 1"] = best(lambda: op.matvec(x1), reps)
+            t[f"{strategy} × 1, out="] = best(lambda: op.matvec(x1, out=y1), reps)
     return t
 
 
@@ -118,8 +122,10 @@ def main():
     print("|---|---:|---:|---:|")
     for key in ["configuration", "weights", "cached-weights × 2", "cached-weights × 1",
                 "cached-neighbours × 2", "on-the-fly × 2"]:
-        if key in rust and key in py:
-            print(f"| {key} | {1e3 * rust[key]:.1f} | {1e3 * py[key]:.1f} | {py[key] / rust[key]:.2f} |")
+        for variant in [key, f"{key}, out="]:
+            if key in rust and variant in py:
+                print(f"| {variant} | {1e3 * rust[key]:.1f} | {1e3 * py[variant]:.1f} | "
+                      f"{py[variant] / rust[key]:.2f} |")
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ use lmc_sph::operator::{
 use lmc_sph::precond::{PrecondKind, PrecondOptions, Preconditioner as RustPreconditioner};
 use lmc_sph::prelude::Par;
 use lmc_sph::velocity::build_preconditioner;
+use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -18,22 +19,46 @@ use crate::config::{parse, with_conf, Conf, Configuration};
 use crate::errors::IntoPy;
 use crate::pool::{compute, value_error};
 
-/// `y = f(x)` for a numpy block `x` of shape (n,) or (n, k), GIL released; `y` has x's shape.
+/// `y = f(x)` for a numpy block `x` of shape (n,) or (n, k), GIL released: into `out`
+/// (float64, C-contiguous, x's shape, memory of its own) when given, else into a new
+/// array of x's shape.
 fn apply_block<'py>(
     py: Python<'py>,
     n: usize,
     x: &Bound<'py, PyAny>,
+    out: Option<&Bound<'py, PyAny>>,
     f: impl FnOnce(&[f64], &mut [f64], usize) + Send,
 ) -> PyResult<Bound<'py, PyAny>> {
     let xs = floats(x, "x")?;
     let k = columns(&xs, n, "x")?;
     let s = xs.slice();
-    let y = compute(py, move || {
-        let mut y = vec![0.0; n * k];
-        f(s, &mut y, k);
-        y
-    })?;
-    block_out(py, y, &xs.shape)
+    let Some(out) = out else {
+        let y = compute(py, move || {
+            let mut y = vec![0.0; n * k];
+            f(s, &mut y, k);
+            y
+        })?;
+        return block_out(py, y, &xs.shape);
+    };
+    let arr = out
+        .cast::<PyArrayDyn<f64>>()
+        .map_err(|_| value_error("out must be a float64 numpy array"))?;
+    if arr.shape() != &xs.shape[..] || !arr.is_c_contiguous() {
+        return Err(value_error(format!(
+            "out must be C-contiguous with x's shape {:?}, got {:?}",
+            xs.shape,
+            arr.shape()
+        )));
+    }
+    // numpy's borrow checking refuses an `out` that shares memory with `x`.
+    let mut rw = arr
+        .try_readwrite()
+        .map_err(|e| value_error(format!("out: {e} (it must not share memory with x)")))?;
+    let y = rw
+        .as_slice_mut()
+        .map_err(|e| value_error(format!("out: {e}")))?;
+    compute(py, move || f(s, y, k))?;
+    Ok(out.clone())
 }
 
 /// `matmat` wants two dimensions.
@@ -116,16 +141,30 @@ impl Operator {
 
 #[pymethods]
 impl Operator {
-    /// `A @ x` for x of shape (N,) or (N, 1).
-    fn matvec<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    /// `A @ x` for x of shape (N,) or (N, 1); into `out` (float64, x's shape) when given.
+    #[pyo3(signature = (x, out = None))]
+    fn matvec<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let op = &*self.op;
-        apply_block(py, self.config.len(), x, move |x, y, k| op.apply(x, y, k))
+        apply_block(py, self.config.len(), x, out, move |x, y, k| {
+            op.apply(x, y, k)
+        })
     }
 
-    /// `A @ X` for X of shape (N, k): one traversal of the neighbours for all k columns.
-    fn matmat<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    /// `A @ X` for X of shape (N, k): one traversal of the neighbours for all k columns; into `out` when given.
+    #[pyo3(signature = (x, out = None))]
+    fn matmat<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         check_matrix(x)?;
-        self.matvec(py, x)
+        self.matvec(py, x, out)
     }
 
     fn __matmul__<'py>(
@@ -133,7 +172,7 @@ impl Operator {
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.matvec(py, x)
+        self.matvec(py, x, None)
     }
 
     /// (N, N).
@@ -191,16 +230,28 @@ pub struct Preconditioner {
 
 #[pymethods]
 impl Preconditioner {
-    /// `M^-1 r` for r of shape (N,) or (N, 1).
-    fn matvec<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    /// `M^-1 r` for r of shape (N,) or (N, 1); into `out` (float64, x's shape) when given.
+    #[pyo3(signature = (x, out = None))]
+    fn matvec<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let pc = &*self.pc;
-        apply_block(py, self.n, x, move |x, y, k| pc.apply(x, y, k))
+        apply_block(py, self.n, x, out, move |x, y, k| pc.apply(x, y, k))
     }
 
-    /// `M^-1 R` for R of shape (N, k).
-    fn matmat<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    /// `M^-1 R` for R of shape (N, k); into `out` when given.
+    #[pyo3(signature = (x, out = None))]
+    fn matmat<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         check_matrix(x)?;
-        self.matvec(py, x)
+        self.matvec(py, x, out)
     }
 
     fn __matmul__<'py>(
@@ -208,7 +259,7 @@ impl Preconditioner {
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.matvec(py, x)
+        self.matvec(py, x, None)
     }
 
     /// (N, N).

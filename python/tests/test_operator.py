@@ -6,6 +6,7 @@ import pytest
 import scipy.sparse
 import scipy.sparse.linalg
 
+import lmc_sph
 from conftest import EPS
 
 STRATEGIES = ["cached-weights", "cached-neighbours", "on-the-fly"]
@@ -98,3 +99,24 @@ def test_density_is_the_row_sum_of_m_w(sheared2d):
     counts = sheared2d.neighbour_counts()
     rel = np.abs(rho - sheared2d.density()) / sheared2d.density()
     assert np.all(rel <= 2 * (counts + 16) * EPS)
+
+
+def test_products_into_out(sheared2d):
+    """`out=` receives the product (the same object is returned); an `out` sharing memory
+    with x, of another shape or dtype, is refused."""
+    op = sheared2d.operator("symmetric")
+    x = np.random.default_rng(9).standard_normal((sheared2d.n, 2))
+    out = np.empty_like(x)
+    assert op.matmat(x, out=out) is out
+    np.testing.assert_array_equal(out, op.matmat(x))
+    pc = lmc_sph.preconditioner(sheared2d, "ic0")
+    z = np.empty(sheared2d.n)
+    r = np.ascontiguousarray(x[:, 0])
+    assert pc.matvec(r, out=z) is z
+    np.testing.assert_array_equal(z, pc @ r)
+    with pytest.raises(ValueError, match="must not share memory with x"):
+        op.matmat(x, out=x)
+    with pytest.raises(ValueError, match="out must be C-contiguous with x's shape"):
+        op.matmat(x, out=np.empty((sheared2d.n, 3)))
+    with pytest.raises(ValueError, match="out must be a float64 numpy array"):
+        op.matvec(r, out=np.empty(sheared2d.n, dtype=np.float32))
