@@ -8,7 +8,13 @@
   mpi_compare.py solve ONE.json DIST.json
       `lmc-sph solve --all --json`: the same pairs, every one converged where it did on one
       process, with the same stop reason.
+  mpi_compare.py hydro ONE_DIR DIST_DIR
+      A hydrodynamic subcommand (sod, gresho, ring, kh): the standard scheme's snapshot files
+      byte-identical to one process's, the same steps; the mass-conserving scheme's solves
+      and output checks within the tolerance. Prints the largest difference of the totals.
 """
+import glob
+import os
 import json
 import sys
 
@@ -49,6 +55,50 @@ def shear(one_dir, dist_dir, again_dir=None):
     return ok
 
 
+def runs_of(x):
+    """Every scheme's run in a summary (the dicts with a scheme and its solves)."""
+    if isinstance(x, dict):
+        if "scheme" in x and "solves" in x:
+            yield x
+        for v in x.values():
+            yield from runs_of(v)
+    elif isinstance(x, list):
+        for v in x:
+            yield from runs_of(v)
+
+
+def hydro(one_dir, dist_dir):
+    one = json.load(open(f"{one_dir}/summary.json"))
+    dist = json.load(open(f"{dist_dir}/summary.json"))
+    tol = one["options"]["run"]["solver"]["tol"]
+    ok = True
+    files = sorted(glob.glob(f"{one_dir}/**/snapshots/standard_*", recursive=True))
+    for f in files:
+        g = os.path.join(dist_dir, os.path.relpath(f, one_dir))
+        same = os.path.exists(g) and open(f, "rb").read() == open(g, "rb").read()
+        ok &= same
+        if not same:
+            print(f"  {os.path.relpath(f, one_dir)} differs")
+    print(f"standard: {len(files)} snapshot files, {'byte-identical' if ok else 'DIFFERENT'}")
+    ok &= len(files) > 0
+    for r1, rd in zip(runs_of(one), runs_of(dist)):
+        worst = max(
+            (abs(a - b) for t1, td in zip(r1["totals"], rd["totals"])
+             for k in ("mass", "energy") for a, b in [(t1[k], td[k])]),
+            default=0.0,
+        )
+        s1, sd = r1["solves"], rd["solves"]
+        print(f"{rd['scheme']}: steps {r1['steps']} / {rd['steps']}, largest totals difference "
+              f"{worst:.2e}, iterations a solve {s1['iterations_mean']:.2f} / "
+              f"{sd['iterations_mean']:.2f}, max true residual {sd['max_true_residual']:.2e}")
+        if rd["scheme"] == "standard" and (r1["steps"] != rd["steps"] or worst != 0.0):
+            ok = False
+        if max(sd["max_true_residual"], rd["output_residual_inf"]) > tol:
+            print("  a solve above the tolerance")
+            ok = False
+    return ok
+
+
 def solve(one_path, dist_path):
     one, dist = json.load(open(one_path)), json.load(open(dist_path))
     ok = len(one) == len(dist)
@@ -62,5 +112,5 @@ def solve(one_path, dist_path):
 
 if __name__ == "__main__":
     mode, *paths = sys.argv[1:]
-    good = shear(*paths) if mode == "shear" else solve(*paths)
+    good = {"shear": shear, "solve": solve, "hydro": hydro}[mode](*paths)
     sys.exit(0 if good else 1)
