@@ -17,7 +17,7 @@ use crate::operator::{self, CachedWeights, Form, LinearOperator, Strategy};
 use crate::par::Par;
 use crate::precond::{self, PrecondKind, Preconditioner};
 use crate::solver::{krylov, LinearSystem, SolveStats, SolverKind, Workspace};
-use crate::velocity::{merge, residual_sums, Residual, VelocitySolverOptions};
+use crate::velocity::{residual_sums, solve_checked, Residual, VelocitySolverOptions};
 
 /// Solves A xdot = v for the own rows of a [`LocalSystem`], configuration after
 /// configuration, keeping its workspace. Every call is collective.
@@ -121,10 +121,6 @@ impl DistributedSolver {
             ncols,
             weights: (form == Form::Symmetric).then_some(&self.weights[..]),
         };
-        // The retry of the one-process solver: tighten when the fresh check misses by a hair.
-        let mut opts = self.opts.krylov;
-        let mut total: Option<SolveStats> = None;
-        let mut attempts = 0;
         let check_strategy = match self.opts.strategy {
             Strategy::CachedWeights => Strategy::CachedNeighbours,
             s => s,
@@ -134,61 +130,42 @@ impl DistributedSolver {
             operator::build(&local.config, check_strategy, Form::Average),
         )?;
         let check = DistributedOperator::new(local, &*check_op, comm);
-        loop {
-            let result = krylov(
-                self.opts.solver,
-                &sys,
-                &*pc,
-                xdot,
-                &opts,
-                &mut self.ws,
-                None,
-            );
-            // The methods decide on global sums, so every process stops alike; only a
-            // non-finite value found in one process's rows can make outcomes differ. Then
-            // every process stops here with an error (the check below is collective).
-            let outcome = match &result {
-                Ok(_) => 0.0,
-                Err(Error::Solver { .. }) => 1.0,
-                Err(_) => 2.0,
-            };
-            let mut all = vec![0.0; comm.size()];
-            comm.all_gather(&[outcome], &mut all);
-            if all.iter().any(|&o| o != all[0]) {
-                return match result {
-                    Err(e) => Err(e),
-                    Ok(_) => Err(Error::Distributed {
-                        rank: all.iter().position(|&o| o != 0.0).unwrap_or(0),
-                        message: "the solve stopped there (non-finite values in its rows)".into(),
-                    }),
+        let (method, joint) = (self.opts.solver, self.opts.krylov.joint);
+        let (ws, scratch) = (&mut self.ws, &mut self.check);
+        solve_checked(
+            &self.opts.krylov,
+            setup,
+            xdot,
+            |opts, xdot| {
+                let result = krylov(method, &sys, &*pc, xdot, opts, ws, None);
+                // The methods decide on global sums, so every process stops alike; only a
+                // non-finite value found in one process's rows can make outcomes differ.
+                // Then every process stops with an error that skips the (collective) check.
+                let outcome = match &result {
+                    Ok(_) => 0.0,
+                    Err(Error::Solver { .. }) => 1.0,
+                    Err(_) => 2.0,
                 };
-            }
-            let mut result = result;
-            attempts += 1;
-            let ok = result.is_ok();
-            let stats = match &mut result {
-                Ok(s) => s,
-                Err(Error::Solver { stats, .. }) => stats.as_mut(),
-                Err(_) => return result,
-            };
-            if let Some(prev) = total.take() {
-                merge(stats, prev);
-            }
-            stats.setup_seconds = setup;
-            let r = global_residual(comm, &check, v, xdot, ncols, &mut self.check);
-            stats.operator_applications += 1;
-            (stats.true_residual, stats.true_residual_inf) = r.pick(self.opts.krylov.joint);
-            let tol = self.opts.krylov.rtol;
-            let worst = stats.true_residual.max(stats.true_residual_inf);
-            let retry =
-                ok && worst > tol && attempts < 4 && stats.iterations < self.opts.krylov.max_iter;
-            if !retry {
-                return result;
-            }
-            opts.rtol = (stats.true_residual.min(opts.rtol) * 0.5 * tol / worst).max(f64::EPSILON);
-            opts.max_iter = self.opts.krylov.max_iter - stats.iterations;
-            total = result.ok();
-        }
+                let mut all = vec![0.0; comm.size()];
+                comm.all_gather(&[outcome], &mut all);
+                if all.iter().all(|&o| o == all[0]) {
+                    return result;
+                }
+                Err(Error::Distributed {
+                    rank: all.iter().position(|&o| o != 0.0).unwrap_or(0),
+                    message: match result {
+                        Err(e) => e.to_string(),
+                        Ok(_) => "the solve stopped there (non-finite values in its rows)".into(),
+                    },
+                })
+            },
+            |xdot, stats| {
+                let r = global_residual(comm, &check, v, xdot, ncols, scratch);
+                stats.operator_applications += 1;
+                (stats.true_residual, stats.true_residual_inf) = r.pick(joint);
+                Ok(())
+            },
+        )
     }
 
     /// This process's block of the preconditioner: `kind` built from the own rows and

@@ -18,5 +18,5 @@ pub use preconditioner::build_preconditioner;
 pub(crate) use residual::residual_sums;
 pub use residual::{residual_of, true_residual, Residual};
 pub use rhs::{residual_weights, symmetric_rhs};
-pub(crate) use solver::merge;
+pub(crate) use solver::solve_checked;
 pub use solver::{VelocitySolver, VelocitySolverOptions};

@@ -244,41 +244,15 @@ impl VelocitySolver {
             ncols,
             weights: (form == Form::Symmetric).then_some(&self.weights[..]),
         };
-        // The recurrence stops on the residual of its own form; the final check applies the
-        // matrix-free A afresh. If round-off puts that a hair above the tolerance, tighten and
-        // continue from where the solve stopped (a few iterations at most).
-        let mut opts = self.opts.krylov;
-        let mut total: Option<SolveStats> = None;
-        let mut result;
-        let mut attempts = 0;
-        loop {
-            result = krylov(self.opts.solver, &sys, pc, xdot, &opts, &mut self.ws, None);
-            attempts += 1;
-            let ok = result.is_ok();
-            let stats = match &mut result {
-                Ok(s) => s,
-                Err(Error::Solver { stats, .. }) => stats.as_mut(),
-                Err(_) => return result,
-            };
-            if let Some(prev) = total.take() {
-                merge(stats, prev);
-            }
-            stats.setup_seconds = setup;
-            measure(config, &self.opts, &mut self.check, v, xdot, ncols, stats)?;
-            let tol = self.opts.krylov.rtol;
-            let worst = stats.true_residual.max(stats.true_residual_inf);
-            let retry =
-                ok && worst > tol && attempts < 4 && stats.iterations < self.opts.krylov.max_iter;
-            if !retry {
-                break;
-            }
-            // Shrink the monitored 2-norm by the factor the worse norm missed the tolerance
-            // by, with a margin (from the 2-norm reached, not the old target: a warm start can
-            // meet the 2-norm target with zero iterations and still miss in the max norm).
-            opts.rtol = (stats.true_residual.min(opts.rtol) * 0.5 * tol / worst).max(f64::EPSILON);
-            opts.max_iter = self.opts.krylov.max_iter - stats.iterations;
-            total = result.ok();
-        }
+        let (method, vopts) = (self.opts.solver, &self.opts);
+        let (ws, check) = (&mut self.ws, &mut self.check);
+        let result = solve_checked(
+            &vopts.krylov,
+            setup,
+            xdot,
+            |opts, xdot| krylov(method, &sys, pc, xdot, opts, ws, None),
+            |xdot, stats| measure(config, vopts, check, v, xdot, ncols, stats),
+        );
         let iters = match &result {
             Ok(s) => s.iterations,
             Err(Error::Solver { stats, .. }) => stats.iterations,
@@ -425,7 +399,51 @@ fn measure<const D: usize>(
 }
 
 /// Folds the statistics of an earlier attempt into the latest one.
-pub(crate) fn merge(stats: &mut SolveStats, prev: SolveStats) {
+/// A Krylov solve and its fresh check, retried. The recurrence stops on the residual of its
+/// own form; `check` applies A afresh and puts the true residuals into the statistics. If
+/// round-off puts them a hair above the tolerance, tighten and continue from where the solve
+/// stopped (at most 4 attempts within `krylov.max_iter`; the statistics merged). `run` is one
+/// Krylov call from `xdot`. Serves the one-process and the distributed solve.
+pub(crate) fn solve_checked(
+    krylov: &SolverOptions,
+    setup: f64,
+    xdot: &mut [f64],
+    mut run: impl FnMut(&SolverOptions, &mut [f64]) -> Result<SolveStats>,
+    mut check: impl FnMut(&[f64], &mut SolveStats) -> Result<()>,
+) -> Result<SolveStats> {
+    let tol = krylov.rtol;
+    let mut opts = *krylov;
+    let mut total: Option<SolveStats> = None;
+    let mut attempts = 0;
+    loop {
+        let mut result = run(&opts, xdot);
+        attempts += 1;
+        let ok = result.is_ok();
+        let stats = match &mut result {
+            Ok(s) => s,
+            Err(Error::Solver { stats, .. }) => stats.as_mut(),
+            Err(_) => return result,
+        };
+        if let Some(prev) = total.take() {
+            merge(stats, prev);
+        }
+        stats.setup_seconds = setup;
+        check(xdot, stats)?;
+        let worst = stats.true_residual.max(stats.true_residual_inf);
+        let retry = ok && worst > tol && attempts < 4 && stats.iterations < krylov.max_iter;
+        if !retry {
+            return result;
+        }
+        // Shrink the monitored 2-norm by the factor the worse norm missed the tolerance by,
+        // with a margin (from the 2-norm reached, not the old target: a warm start can meet
+        // the 2-norm target with zero iterations and still miss in the max norm).
+        opts.rtol = (stats.true_residual.min(opts.rtol) * 0.5 * tol / worst).max(f64::EPSILON);
+        opts.max_iter = krylov.max_iter - stats.iterations;
+        total = result.ok();
+    }
+}
+
+fn merge(stats: &mut SolveStats, prev: SolveStats) {
     stats.iterations += prev.iterations;
     stats.operator_applications += prev.operator_applications;
     stats.precond_applications += prev.precond_applications;
