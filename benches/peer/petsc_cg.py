@@ -57,7 +57,12 @@ import sys
 import time
 
 import numpy as np
-import petsc4py
+
+try:
+    import petsc4py
+except ImportError:  # pragma: no cover
+    sys.exit("petsc4py not found: run with /usr/bin/python3 and PYTHONPATH set to the "
+             "dist-packages folder of `dpkg -L python3-petsc4py-real3.18` (see the top of this file)")
 
 petsc4py.init([sys.argv[0]])
 from petsc4py import PETSc  # noqa: E402
