@@ -34,7 +34,9 @@ a restart. The final true residual is measured again after the solve.
 
 Timing: `setup` = KSPSetUp (the preconditioner's build: the factorisation, the AMG
 hierarchy); the matrix's assembly into PETSc is not counted (lmc-sph's S is built before its
-preconditioner, and its time is not in its figures either). `solve` = KSPSolve. Each
+preconditioner, and its time is not in its figures either). `solve` = KSPSolve; ours, CG's
+own time from `ours.json` (`cg_seconds`: its confirming product included, the right-hand side
+and the bench's final check by the neighbour lists not, as KSPSolve holds neither). Each
 preconditioner is set up and solved from scratch `--repeat` times (default 3 for ICC(1), the
 comparison's subject, 1 for the others, which run for tens of seconds) and the fastest run
 (setup + solve) is reported, as lmc-sph's bench reports the fastest of its runs. A solve still
@@ -297,7 +299,9 @@ def main():
         "reaches the tolerance; tightened and continued if it misses). `setup` = KSPSetUp "
         f"(factorisation / AMG hierarchy), fastest of {args.repeat} runs for ICC(1), one run "
         f"for the others; a solve running past {args.time_limit:g} s is stopped (`>`). "
-        "`ms / iter` = solve s / iterations.",
+        "`ms / iter` = solve s / iterations. Ours: `solve` is CG's own time (its "
+        "confirming product included), like KSPSolve's; the bench's `solve` column also holds "
+        "the right-hand side and the final check by the neighbour lists.",
         "",
         "| case | solver | setup s | solve s | iters | ms / iter | res | time to solution s "
         "| / ours (1 thr) |",
@@ -314,6 +318,10 @@ def main():
               f"asymmetry {asym:.1e}", flush=True)
         label = ours["label"]
         runs = sorted(ours["runs"], key=lambda r: r["threads"])
+        for r in runs:
+            # CG's own time, like KSPSolve's (the bench's solve also times the right-hand side
+            # and the final check by the neighbour lists); older exports lack it.
+            r["solve_seconds"] = r.get("cg_seconds") or r["solve_seconds"]
         tot = lambda r: r["precond_seconds"] + r["solve_seconds"]
         one = tot(runs[0])
         for r in runs:

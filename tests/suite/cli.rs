@@ -480,6 +480,8 @@ fn bad_numbers_are_refused() {
         &["solve", "--n", "400", "--tol", "0"],
         &["solve", "--n", "400", "--tol", "inf"],
         &["solve", "--n", "400", "--max-iter", "0"],
+        &["solve", "--n", "400", "--keep-pattern", "-1e-3"],
+        &["solve", "--n", "400", "--keep-pattern", "nan"],
         &["solve", "--n", "400", "--restart", "0"],
         &["solve", "--n", "400", "--sheared-to", "nan"],
         &["operator", "--n", "400", "--h-factor", "nan"],
@@ -539,6 +541,7 @@ fn run_subcommands_share_the_solver_flags_and_list_names() {
             "--strategy",
             "--tol",
             "--max-iter",
+            "--keep-pattern",
             "--threads",
             "--kernel",
             "--arrangement",
@@ -575,7 +578,8 @@ fn run_subcommands_share_the_solver_flags_and_list_names() {
 }
 
 /// `shear` on one thread gives the bits of the default run, and on the matrix-free
-/// strategies its density table to 1e-9, every solve within the tolerance. The strategies sum
+/// strategies its density table to 1e-9, every solve within the tolerance (with ic0 kept on
+/// its pattern, `--keep-pattern`, too). The strategies sum
 /// the same pairs in other orders: round-off, 4e-13 at most here (a glass start to t = 1).
 /// From a perturbed lattice the mass-conserving scheme amplifies such differences e-fold
 /// every 0.02 time units (docs/shear-flow.md), so this run starts from the glass.
@@ -632,5 +636,9 @@ fn shear_strategies_and_thread_counts_agree() {
         for r in residuals(&other) {
             assert!(r <= 1e-10, "{strategy}: residual {r:e}");
         }
+    }
+    // ic0 refactorised on the kept pattern: another preconditioner, the same tolerance.
+    for r in residuals(&run("kept-pattern", &["--keep-pattern", "5e-3"])) {
+        assert!(r <= 1e-10, "kept pattern: residual {r:e}");
     }
 }

@@ -21,6 +21,16 @@ pub fn positive(s: &str) -> Result<f64, String> {
     }
 }
 
+/// Parses a finite float that is not negative.
+pub fn non_negative(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be finite and not negative"))
+    }
+}
+
 /// Parses a finite float (any sign).
 pub fn finite(s: &str) -> Result<f64, String> {
     number(s)

@@ -2,7 +2,7 @@
 //! evaluation, the tolerance, the cap, and the thread count.
 
 use clap::Args;
-use lmc_sph::precond::PrecondKind;
+use lmc_sph::precond::{PrecondKind, PrecondOptions};
 use lmc_sph::prelude::*;
 use lmc_sph::solver::SolverOptions;
 
@@ -29,6 +29,10 @@ pub struct SolverArgs {
     /// Iteration cap of every solve.
     #[arg(long, default_value_t = 5000, value_parser = clap::value_parser!(u64).range(1..))]
     pub max_iter: u64,
+    /// Rebuild ic0/ic1 on the previous factor's pattern while at most this fraction of the
+    /// new matrix's entries falls outside it (0: every build from scratch).
+    #[arg(long, default_value = "0", value_parser = crate::parse::non_negative)]
+    pub keep_pattern: f64,
     #[command(flatten)]
     pub threads: ThreadArgs,
 }
@@ -46,6 +50,10 @@ impl SolverArgs {
                 restart,
                 ..Default::default()
             },
+            precond_options: PrecondOptions {
+                ic_keep_pattern: (self.keep_pattern > 0.0).then_some(self.keep_pattern),
+                ..Default::default()
+            },
             ..Default::default()
         }
     }
@@ -61,17 +69,18 @@ pub struct ThreadArgs {
 }
 
 impl ThreadArgs {
-    /// Runs `f` on a pool of the asked number of threads (rayon's global pool by default).
+    /// Runs `f` on a pool of the asked number of threads (rayon's default count, one per
+    /// core or `RAYON_NUM_THREADS`, when none is asked). The calling thread is not one of
+    /// the pool's: inside the pool a parallel loop starts without waking it through a
+    /// futex, which at small N costs more than the loop.
     pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> lmc_sph::error::Result<R> {
-        match self.threads {
-            None => Ok(f()),
-            Some(t) => {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(t as usize)
-                    .build()
-                    .map_err(|e| Error::invalid("threads", e.to_string()))?;
-                Ok(pool.install(f))
-            }
+        let mut builder = rayon::ThreadPoolBuilder::new();
+        if let Some(t) = self.threads {
+            builder = builder.num_threads(t as usize);
         }
+        let pool = builder
+            .build()
+            .map_err(|e| Error::invalid("threads", e.to_string()))?;
+        Ok(pool.install(f))
     }
 }

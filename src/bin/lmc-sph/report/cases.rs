@@ -1,7 +1,7 @@
 //! The cases a report measures and the previous step each one starts from.
 //!
 //! The configuration of a case: a perturbed lattice (seed 1) in the periodic unit box, moved
-//! along the exact shear map to T = 1, equal masses 1/N, h = `h_factor` N^(-1/D), in 2D
+//! along the exact shear map to T = 1, equal masses 1/N, h = `h_factor` N^(-1/D),
 //! renumbered along a Morton curve. A "previous step" is solved there from xdot = v (CG +
 //! ic1 in 2D, ic0 in 3D, to the tolerance); the particles then move by one time step of the
 //! paper's Courant number ([`COURANT`]) with that xdot (what the mass-conserving scheme
@@ -139,13 +139,12 @@ pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepare
     let mut pos = arrange::<D>(Arrangement::Perturbed, case.n, 1)?;
     shear_map(&mut pos, 1.0)?;
     domain.wrap_all(&mut pos)?;
-    if D == 2 {
-        // Neighbours near in memory (every pair loop is faster: §3 of the report). The 2D
-        // steps have ic1, whose iterations do not depend on the order; ic0's do, and in 3D,
-        // where ic0 is the step's preconditioner, the lattice order is kept.
-        let order = lmc_sph::neighbours::morton_order(&pos)?;
-        pos = order.iter().map(|&k| pos[k]).collect();
-    }
+    // Neighbours near in memory (every pair loop is faster: §3 of the report). In 3D, where
+    // ic0 is the step's preconditioner, its iterations move by one either way against the
+    // lattice order (10 against 11 at N = 10^5, 13 against 12 at 10^6) and its setup and
+    // solve take 15 % less at 10^6 (docs/benchmarks.md §8).
+    let order = lmc_sph::neighbours::morton_order(&pos)?;
+    pos = order.iter().map(|&k| pos[k]).collect();
     let kernel = Kernel::new(case.kernel, D)?;
     let config = Configuration::new(
         unit_box_particles(pos, case.h_factor)?,

@@ -63,6 +63,7 @@ pub fn export_case<const D: usize>(
                 "precond": r.precond,
                 "precond_seconds": r.precond_seconds,
                 "solve_seconds": r.solve_seconds,
+                "cg_seconds": r.cg_seconds,
                 "iterations": r.iterations,
                 "true_residual": r.true_residual,
             })

@@ -15,12 +15,13 @@ use lmc_sph::Par;
 /// The tolerance of every solve: ||v - A xdot||_2 / ||v||_2 per column.
 pub const RTOL: f64 = 1e-10;
 
-/// The order of ic1 in the steps: index ranges (slabs of the Morton-ordered particles)
+/// The order of ic1 in the steps: two index ranges (slabs of the Morton-ordered particles)
 /// factorised and solved in parallel, natural order within each, so that the preconditioner
-/// uses every thread (docs/solvers.md §5, IC(1): the same iterations as the natural order
-/// at 10^5, one more at 10^6, and a faster application on 2 threads).
+/// uses both threads of the machines it is measured on. More parts put more rows into the
+/// separator, eliminated last, and cost iterations: at 2D N = 10^6, 5 like the natural order
+/// with 2 parts, 7 with 4 or 8 (docs/benchmarks.md §8).
 pub const IC1_ORDERING: IcOrdering = IcOrdering::Partitioned {
-    parts: 0,
+    parts: 2,
     threshold: 1.0,
 };
 

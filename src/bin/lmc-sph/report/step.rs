@@ -50,6 +50,11 @@ pub struct StepResult {
     /// Warm-started CG solve (right-hand side and the check of the residual included),
     /// seconds.
     pub solve_seconds: f64,
+    /// Of `solve_seconds`, CG's own time as it measured it (its confirming product
+    /// included; the right-hand side and the final check by a fresh application not): what a
+    /// peer's KSPSolve time compares with.
+    #[serde(default)]
+    pub cg_seconds: f64,
     /// CG iterations of the warm-started solve.
     pub iterations: usize,
     /// Operator applications of that solve.
@@ -290,6 +295,7 @@ pub fn measure_step<const D: usize>(
         weights_seconds,
         precond_seconds,
         solve_seconds,
+        cg_seconds: stats.solve_seconds,
         iterations: stats.iterations,
         applications: stats.operator_applications,
         true_residual,
