@@ -17,7 +17,9 @@ use crate::operator::{self, CachedWeights, Form, LinearOperator, Strategy};
 use crate::par::Par;
 use crate::precond::{self, PrecondKind, Preconditioner};
 use crate::solver::{krylov, LinearSystem, SolveStats, SolverKind, Workspace};
-use crate::velocity::{residual_sums, solve_checked, Residual, VelocitySolverOptions};
+use crate::velocity::{
+    check_strategy, residual_sums, solve_checked, Residual, VelocitySolverOptions,
+};
 
 /// Solves A xdot = v for the own rows of a [`LocalSystem`], configuration after
 /// configuration, keeping its workspace. Every call is collective.
@@ -121,13 +123,13 @@ impl DistributedSolver {
             ncols,
             weights: (form == Form::Symmetric).then_some(&self.weights[..]),
         };
-        let check_strategy = match self.opts.strategy {
-            Strategy::CachedWeights => Strategy::CachedNeighbours,
-            s => s,
-        };
         let check_op = agree(
             comm,
-            operator::build(&local.config, check_strategy, Form::Average),
+            operator::build(
+                &local.config,
+                check_strategy(self.opts.strategy),
+                Form::Average,
+            ),
         )?;
         let check = DistributedOperator::new(local, &*check_op, comm);
         let (method, joint) = (self.opts.solver, self.opts.krylov.joint);

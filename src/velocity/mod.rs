@@ -15,7 +15,7 @@ mod solver;
 
 pub use defaults::{default_preconditioner, IC1_FROM};
 pub use preconditioner::build_preconditioner;
-pub(crate) use residual::residual_sums;
+pub(crate) use residual::{check_strategy, residual_sums};
 pub use residual::{residual_of, true_residual, Residual};
 pub use rhs::{residual_weights, symmetric_rhs};
 pub(crate) use solver::solve_checked;

@@ -60,12 +60,18 @@ pub fn true_residual<const D: usize>(
     ncols: usize,
     scratch: &mut Vec<f64>,
 ) -> Result<Residual> {
-    let strategy = match strategy {
+    let a = operator::build(config, check_strategy(strategy), Form::Average)?;
+    Ok(residual_of(&*a, v, xdot, ncols, config.par(), scratch))
+}
+
+/// The strategy that checks a solve made with `strategy`: itself, except cached weights,
+/// checked by cached neighbours (the same A with the kernel evaluated anew from the lists:
+/// nothing stored twice).
+pub(crate) fn check_strategy(strategy: Strategy) -> Strategy {
+    match strategy {
         Strategy::CachedWeights => Strategy::CachedNeighbours,
         s => s,
-    };
-    let a = operator::build(config, strategy, Form::Average)?;
-    Ok(residual_of(&*a, v, xdot, ncols, config.par(), scratch))
+    }
 }
 
 /// [`true_residual`] through a given average operator `a`.

@@ -398,7 +398,6 @@ fn measure<const D: usize>(
     Ok(())
 }
 
-/// Folds the statistics of an earlier attempt into the latest one.
 /// A Krylov solve and its fresh check, retried. The recurrence stops on the residual of its
 /// own form; `check` applies A afresh and puts the true residuals into the statistics. If
 /// round-off puts them a hair above the tolerance, tighten and continue from where the solve
@@ -443,6 +442,7 @@ pub(crate) fn solve_checked(
     }
 }
 
+/// Folds the statistics of an earlier attempt into the latest one.
 fn merge(stats: &mut SolveStats, prev: SolveStats) {
     stats.iterations += prev.iterations;
     stats.operator_applications += prev.operator_applications;

@@ -70,9 +70,9 @@ pub struct ThreadArgs {
 
 impl ThreadArgs {
     /// Runs `f` on a pool of the asked number of threads (rayon's default count, one per
-    /// core or `RAYON_NUM_THREADS`, when none is asked). The calling thread is not one of
-    /// the pool's: inside the pool a parallel loop starts without waking it through a
-    /// futex, which at small N costs more than the loop.
+    /// core or `RAYON_NUM_THREADS`, when none is asked). `f` runs on one of the pool's
+    /// threads, so its parallel loops start without the futex wake-up that a loop started
+    /// from outside any pool costs (at small N, more than the loop).
     pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> lmc_sph::error::Result<R> {
         let mut builder = rayon::ThreadPoolBuilder::new();
         if let Some(t) = self.threads {

@@ -140,9 +140,9 @@ pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepare
     shear_map(&mut pos, 1.0)?;
     domain.wrap_all(&mut pos)?;
     // Neighbours near in memory (every pair loop is faster: §3 of the report). In 3D, where
-    // ic0 is the step's preconditioner, its iterations move by one either way against the
-    // lattice order (10 against 11 at N = 10^5, 13 against 12 at 10^6) and its setup and
-    // solve take 15 % less at 10^6 (docs/benchmarks.md §8).
+    // ic0 is the step's preconditioner, the order moves its iterations (10 against 11 at
+    // N = 10^5, 13 against 10 at 10^6 with the Gaussian), and at 10^6 its setup takes a fifth
+    // less and the whole step a tenth less than in the lattice order (docs/benchmarks.md §8).
     let order = lmc_sph::neighbours::morton_order(&pos)?;
     pos = order.iter().map(|&k| pos[k]).collect();
     let kernel = Kernel::new(case.kernel, D)?;

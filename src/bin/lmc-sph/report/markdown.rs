@@ -71,7 +71,8 @@ impl Report {
             s,
             "- **Problem:** perturbed lattice (seed 1) in the periodic unit box, sheared to T = 1 \
              by the exact map, equal masses, renumbered along a Morton curve \
-             (`neighbours::morton_order`: neighbours near in memory; in 3D since 2026-12-24); v = (0, sin 2πx); a previous step \
+             (`neighbours::morton_order`: neighbours near in memory; in 3D since 2026-12-24); \
+             v = (0, sin 2πx); a previous step \
              solved from xdot = v with CG (+ ic1 in 2D, ic0 in 3D), the particles moved with that \
              xdot by one time step dt = C h_min / max |xdot| (C = {COURANT}, the paper's dt = \
              0.01 at N = 4000; at most {DT_MAX}), and the step measured there, CG warm-started from the previous xdot to \
