@@ -115,7 +115,10 @@ fn iterations_allocate_nothing() {
         let form = Form::Symmetric;
         let op = CachedWeights::new(&c, form);
         let n = c.len();
-        let b = random_field(n, 2, 2);
+        // Two columns, then the same with the first zero (the solvers pack the other).
+        let full = random_field(n, 2, 2);
+        let mut half = full.clone();
+        half.iter_mut().step_by(2).for_each(|v| *v = 0.0);
         let w: Vec<f64> = (0..n)
             .map(|i| 1.0 / (c.particles().masses()[i] * c.density()[i]))
             .collect();
@@ -132,18 +135,21 @@ fn iterations_allocate_nothing() {
             });
             let pc =
                 precond::build(pk, &pmat, true, blocks, &PrecondOptions::default(), par).unwrap();
-            for method in [
+            for (method, b) in [
                 SolverKind::Cg,
                 SolverKind::Gmres,
                 SolverKind::Minres,
                 SolverKind::Bicgstab,
-            ] {
+            ]
+            .into_iter()
+            .flat_map(|m| [(m, &full), (m, &half)])
+            {
                 let mut ws = Workspace::new(par);
                 // Warm up: sizes the workspace and any lazily sized preconditioner scratch.
-                allocations(method, &pc, &op, &b, &w, 3, &mut ws);
+                allocations(method, &pc, &op, b, &w, 3, &mut ws);
                 let mut count = |cap| {
                     (0..3)
-                        .map(|_| allocations(method, &pc, &op, &b, &w, cap, &mut ws))
+                        .map(|_| allocations(method, &pc, &op, b, &w, cap, &mut ws))
                         .min()
                         .unwrap()
                 };
@@ -151,7 +157,8 @@ fn iterations_allocate_nothing() {
                 let long = count(40);
                 assert!(
                     long <= short,
-                    "{method}+{pk} ({par:?}): {} allocations in 37 extra iterations",
+                    "{method}+{pk} ({par:?}, first column zero: {}): {} allocations in 37 extra iterations",
+                    std::ptr::eq(b, &half),
                     long as i64 - short as i64
                 );
             }

@@ -5,6 +5,7 @@
 //! the solve with its reason instead of producing garbage.
 
 use super::blas::xpby;
+use super::columns::solve_nonzero;
 use super::monitor::Monitor;
 use super::tracker::Tracker;
 use super::{LinearSystem, SolveStats, SolverOptions, StopReason, Workspace};
@@ -12,7 +13,23 @@ use crate::error::Result;
 use crate::precond::Preconditioner;
 
 /// Solves `sys` by preconditioned CG from the initial guess in `x` (overwritten).
+///
+/// Only the columns with b != 0 are iterated on; the others get x = 0, the exact answer.
 pub fn cg(
+    sys: &LinearSystem<'_>,
+    pc: &dyn Preconditioner,
+    x: &mut [f64],
+    opts: &SolverOptions,
+    ws: &mut Workspace,
+    monitor: Option<Monitor<'_>>,
+) -> Result<SolveStats> {
+    solve_nonzero(sys, x, ws, monitor, &mut |sys, x, ws, monitor| {
+        on_columns(sys, pc, x, opts, ws, monitor)
+    })
+}
+
+/// [`cg`] on every column of `sys`.
+fn on_columns(
     sys: &LinearSystem<'_>,
     pc: &dyn Preconditioner,
     x: &mut [f64],

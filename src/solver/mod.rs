@@ -13,6 +13,7 @@
 mod bicgstab;
 mod blas;
 mod cg;
+mod columns;
 mod gmres;
 mod minres;
 mod monitor;

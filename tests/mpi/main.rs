@@ -25,9 +25,13 @@ type Check = fn(&Arc<dyn Comm>);
 
 fn main() {
     let comm: Arc<dyn Comm> = Arc::new(MpiComm::init().expect("MPI starts"));
-    let checks: [(&str, Check); 7] = [
+    let checks: [(&str, Check); 8] = [
         ("operator_rows_equal_the_one_process_rows", operator_rows),
         ("solve_meets_the_tolerance_and_matches_one_process", solve),
+        (
+            "a_column_zero_on_some_processes_is_solved",
+            column_zero_on_some_processes,
+        ),
         ("particles_migrate_without_loss_or_duplicate", migration),
         (
             "shear_run_matches_one_process_and_repeats_bit_for_bit",
@@ -221,6 +225,62 @@ fn solve(comm: &Arc<dyn Comm>) {
                 "   {method} + {pc}: {} iterations ({} on one process)",
                 stats.iterations, reference.iterations
             );
+        }
+    }
+}
+
+/// A column whose right-hand side is zero on some processes only (a point source at
+/// particle 0, owned by one process) is still solved: the solvers drop a column only when it
+/// is zero on every process.
+fn column_zero_on_some_processes(comm: &Arc<dyn Comm>) {
+    let n = 3000;
+    let made = whole::<2>(n, KernelKind::Gaussian, 0.3);
+    let config = &made.0;
+    let mut v: Vec<f64> = config
+        .particles()
+        .positions()
+        .iter()
+        .flat_map(shear_velocity)
+        .collect();
+    v[0] = 1.0;
+    let (own, local) = share(comm, &made);
+    let opts = VelocitySolverOptions {
+        precond: Some(PrecondKind::Ic0),
+        ..Default::default()
+    };
+    let mut xdot = v.clone();
+    VelocitySolver::new(opts, Par::Rayon)
+        .unwrap()
+        .solve(config, &v, &mut xdot, 2)
+        .unwrap();
+    let vo: Vec<f64> = own
+        .ids
+        .iter()
+        .flat_map(|&i| v[2 * i as usize..2 * i as usize + 2].to_vec())
+        .collect();
+    if comm.size() > 1 {
+        assert_eq!(
+            gather_counts(
+                comm.as_ref(),
+                vo.iter().step_by(2).any(|&a| a != 0.0) as usize
+            )
+            .iter()
+            .sum::<usize>(),
+            1,
+            "v_x is not zero on one process only"
+        );
+    }
+    let mut xo = vo.clone();
+    let mut dist = DistributedSolver::new(opts, Par::Rayon, comm.clone()).unwrap();
+    let stats = dist.solve(&local, &vo, &mut xo, 2).unwrap();
+    let tol = opts.krylov.rtol;
+    assert!(stats.true_residual <= tol, "{stats:?}");
+    // As in `solve`: the same solution to the tolerance, a few hundred tol at most.
+    let scale = xdot.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    for (r, &id) in own.ids.iter().enumerate() {
+        for c in 0..2 {
+            let d = (xo[2 * r + c] - xdot[2 * id as usize + c]).abs();
+            assert!(d <= 1e3 * tol * scale, "xdot of {id} differs by {d}");
         }
     }
 }

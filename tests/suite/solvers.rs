@@ -872,16 +872,17 @@ impl<T: lmc_sph::precond::Preconditioner> lmc_sph::precond::Preconditioner for R
     }
 }
 
-/// CG skips the work of the columns that are done (b = 0 from the start, or converged
-/// earlier than the others): after the first residual, S and the preconditioner see only the
-/// active columns. Each column's answer is still bit for bit that of a solve of that column
-/// alone (every operator and preconditioner acts on each column by itself, and every
-/// reduction is per column), and the final residual is checked on all columns.
+/// The columns with b = 0 are never iterated on, and CG skips the work of the columns that
+/// converged earlier than the others: S and the preconditioner see only the columns with
+/// b != 0, then only those still active. Each column's answer is still bit for bit that of a
+/// solve of that column alone (every operator and preconditioner acts on each column by
+/// itself, and every reduction is per column), the b = 0 column is exactly zero whatever the
+/// initial guess, and a monitor sees every column (the zero one at residual 0).
 #[test]
-fn cg_applies_only_the_active_columns() {
+fn solvers_iterate_only_on_the_columns_that_need_it() {
     use lmc_sph::operator::CachedWeights;
     use lmc_sph::precond::{IcOptions, IncompleteCholesky};
-    use lmc_sph::solver::{cg, LinearSystem, Workspace};
+    use lmc_sph::solver::{krylov, Control, LinearSystem, Workspace};
     let c = config2(Arrangement::Perturbed, 900, KernelKind::Gaussian, 1.0, 1.0);
     let n = c.len();
     let k = 3;
@@ -904,70 +905,96 @@ fn cg_applies_only_the_active_columns() {
         max_iter: 500,
         ..Default::default()
     };
-    let op = Recording::new(&s);
-    let pc = Recording::new(&ic);
-    let sys = LinearSystem {
-        op: &op,
-        b: &b,
-        ncols: k,
-        weights: Some(&w),
-    };
-    let mut x = vec![1.0; n * k];
-    let mut ws = Workspace::new(Par::Rayon);
-    let stats = cg(&sys, &pc, &mut x, &opts, &mut ws, None).unwrap();
-    assert!(stats.true_residual <= TOL, "{}", stats.true_residual);
-    assert!(
-        (0..n).all(|i| x[i * k + 1] == 0.0),
-        "the b = 0 column is exactly zero"
-    );
-
-    // Each column alone, from the same start.
-    let mut alone_its = Vec::new();
-    for col in [0, 2] {
-        let bc: Vec<f64> = (0..n).map(|i| b[i * k + col]).collect();
-        let sys1 = LinearSystem {
-            op: &s,
-            b: &bc,
-            ncols: 1,
+    for method in [
+        SolverKind::Cg,
+        SolverKind::Gmres,
+        SolverKind::Minres,
+        SolverKind::Bicgstab,
+    ] {
+        let op = Recording::new(&s);
+        let pc = Recording::new(&ic);
+        let sys = LinearSystem {
+            op: &op,
+            b: &b,
+            ncols: k,
             weights: Some(&w),
         };
-        let mut x1 = vec![1.0; n];
-        let st = cg(
-            &sys1,
-            &ic,
-            &mut x1,
+        let mut x = vec![1.0; n * k];
+        let mut ws = Workspace::new(Par::Rayon);
+        let mut seen = Vec::new();
+        let mut monitor = |p: &lmc_sph::solver::Progress<'_>| {
+            seen.push(p.column_residuals.to_vec());
+            Control::Continue
+        };
+        let stats = krylov(
+            method,
+            &sys,
+            &pc,
+            &mut x,
             &opts,
-            &mut Workspace::new(Par::Rayon),
-            None,
+            &mut ws,
+            Some(&mut monitor),
         )
         .unwrap();
-        alone_its.push(st.iterations);
         assert!(
-            (0..n).all(|i| x1[i].to_bits() == x[i * k + col].to_bits()),
-            "column {col}: the bits of its solve alone"
+            stats.true_residual <= TOL,
+            "{method}: {}",
+            stats.true_residual
+        );
+        assert!(
+            (0..n).all(|i| x[i * k + 1] == 0.0),
+            "{method}: the b = 0 column is exactly zero"
+        );
+        assert!(
+            seen.iter()
+                .all(|r| r.len() == k && r[1] == 0.0 && r[2] > 0.0),
+            "{method}: the monitor sees every column"
+        );
+        let ops = op.counts();
+        assert_eq!(ops.len(), stats.operator_applications);
+        assert!(ops.iter().all(|&c| c == 1 || c == 2), "{method}: {ops:?}");
+        assert!(pc.counts().iter().all(|&c| c == 1 || c == 2), "{method}");
+
+        // Each column alone, from the same start.
+        let mut alone_its = Vec::new();
+        for col in [0, 2] {
+            let bc: Vec<f64> = (0..n).map(|i| b[i * k + col]).collect();
+            let sys1 = LinearSystem {
+                op: &s,
+                b: &bc,
+                ncols: 1,
+                weights: Some(&w),
+            };
+            let mut x1 = vec![1.0; n];
+            let mut ws1 = Workspace::new(Par::Rayon);
+            let st = krylov(method, &sys1, &ic, &mut x1, &opts, &mut ws1, None).unwrap();
+            alone_its.push(st.iterations);
+            assert!(
+                (0..n).all(|i| x1[i].to_bits() == x[i * k + col].to_bits()),
+                "{method}, column {col}: the bits of its solve alone"
+            );
+        }
+        assert_eq!(stats.iterations, alone_its[0].max(alone_its[1]), "{method}");
+        if method != SolverKind::Cg {
+            continue;
+        }
+        assert!(
+            alone_its[0] < alone_its[1],
+            "columns converge apart: {alone_its:?}"
+        );
+        // CG's applications: the first residual and the final check on both columns with
+        // b != 0; in between two columns, then one once the smooth column has converged.
+        assert_eq!((ops[0], *ops.last().unwrap()), (2, 2), "{ops:?}");
+        let inner = &ops[1..ops.len() - 1];
+        assert_eq!(inner.len(), stats.iterations, "{ops:?}");
+        assert!(inner[..alone_its[0]].iter().all(|&c| c == 2), "{ops:?}");
+        assert!(inner[alone_its[0]..].iter().all(|&c| c == 1), "{ops:?}");
+        let pcs = pc.counts();
+        assert_eq!(pcs.len(), stats.precond_applications);
+        assert_eq!(
+            pcs.iter().filter(|&&c| c == 2).count(),
+            alone_its[0],
+            "{pcs:?}"
         );
     }
-    assert!(
-        alone_its[0] < alone_its[1],
-        "columns converge apart: {alone_its:?}"
-    );
-    assert_eq!(stats.iterations, alone_its[1]);
-
-    // Applications: the first residual and the final check on all columns; in between two
-    // columns, then one once the smooth column has converged.
-    let ops = op.counts();
-    assert_eq!(ops.len(), stats.operator_applications);
-    assert_eq!((ops[0], *ops.last().unwrap()), (k, k), "{ops:?}");
-    let inner = &ops[1..ops.len() - 1];
-    assert_eq!(inner.len(), stats.iterations, "{ops:?}");
-    assert!(inner[..alone_its[0]].iter().all(|&c| c == 2), "{ops:?}");
-    assert!(inner[alone_its[0]..].iter().all(|&c| c == 1), "{ops:?}");
-    let pcs = pc.counts();
-    assert_eq!(pcs.len(), stats.precond_applications);
-    assert!(pcs.iter().all(|&c| c == 1 || c == 2), "{pcs:?}");
-    assert_eq!(
-        pcs.iter().filter(|&&c| c == 2).count(),
-        alone_its[0],
-        "{pcs:?}"
-    );
 }
