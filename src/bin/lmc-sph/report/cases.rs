@@ -156,11 +156,11 @@ pub fn prepare<const D: usize>(case: Case, ws: &mut Workspace) -> Result<Prepare
     let weights = CachedWeights::new(&config, Form::Symmetric);
     // The previous step's IC(0) shift, for the measured ic0 step's search to start from (as
     // a time loop would); in 2D its solve uses ic1 (fewer iterations in any order).
-    let pc0 = build_ic(&weights, PrecondKind::Ic0, None)?;
+    let pc0 = build_ic(D, &weights, PrecondKind::Ic0, None)?;
     let ic0_shift = Some(pc0.shift());
     let pc = if D == 2 {
         drop(pc0);
-        build_ic(&weights, PrecondKind::Ic1, None)?
+        build_ic(D, &weights, PrecondKind::Ic1, None)?
     } else {
         pc0
     };

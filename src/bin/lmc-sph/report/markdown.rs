@@ -134,7 +134,7 @@ impl Report {
              `weights`: S stored as CSR (in the MC step, into the previous run's buffer: \
              `CachedWeights::new_reusing`, as `VelocitySolver` does in a time loop); `pc setup`: factorisation from the weights \
              in place (the shift search from the previous step's shift of the same kind, as in \
-             a time loop; ic1 in parallel slabs of the Morton order, `IC1_ORDERING`); `solve`: \
+             a time loop; ic1, and in 3D ic0, in two parallel slabs of the Morton order, `IC1_ORDERING`, `IC0_ORDERING_3D`); `solve`: \
              warm-started CG (right-hand side and the check of `res` included); `MC step`: the \
              whole mass-conserving step timed as one sequence (configuration, weights, \
              preconditioner, solve); `cold`: iterations of the previous step's solve from \

@@ -25,14 +25,31 @@ pub const IC1_ORDERING: IcOrdering = IcOrdering::Partitioned {
     threshold: 1.0,
 };
 
-/// The preconditioner settings of a step: the defaults, ic1 in [`IC1_ORDERING`], and IC's
-/// shift search starting from `shift_hint` (the previous step's shift of the same kind, as a
-/// time loop would pass it).
-fn step_options(shift_hint: Option<f64>) -> PrecondOptions {
+/// The order of ic0 in the 3D steps, for the same reason: two slabs in parallel, the
+/// strongly coupled rows first within each (as the default order, which is sequential). At
+/// 3D N = 10^6 on 2 threads it keeps the default's iterations (13 with the Gaussian, 7 with
+/// Wendland C4) and cuts the setup and the solve (docs/benchmarks.md §8). In 2D ic0 keeps the
+/// default: there the partitioned pointwise order needed a shift and twice the iterations
+/// (docs/solvers.md §5).
+pub const IC0_ORDERING_3D: IcOrdering = IcOrdering::Partitioned {
+    parts: 2,
+    threshold: 0.75,
+};
+
+/// The preconditioner settings of a step in `dim` dimensions: the defaults, ic1 in
+/// [`IC1_ORDERING`], in 3D ic0 in [`IC0_ORDERING_3D`], and IC's shift search starting from
+/// `shift_hint` (the previous step's shift of the same kind, as a time loop would pass it).
+fn step_options(dim: usize, shift_hint: Option<f64>) -> PrecondOptions {
+    let defaults = PrecondOptions::default();
     PrecondOptions {
         ic_shift_hint: shift_hint,
         ic1_ordering: IC1_ORDERING,
-        ..Default::default()
+        ic0_ordering: if dim == 3 {
+            IC0_ORDERING_3D
+        } else {
+            defaults.ic0_ordering
+        },
+        ..defaults
     }
 }
 
@@ -44,12 +61,19 @@ pub fn build_pc<const D: usize>(
     kind: PrecondKind,
     shift_hint: Option<f64>,
 ) -> Result<Box<dyn Preconditioner + Send>> {
-    build_preconditioner(config, weights, kind, &step_options(shift_hint), Par::Rayon)
+    build_preconditioner(
+        config,
+        weights,
+        kind,
+        &step_options(D, shift_hint),
+        Par::Rayon,
+    )
 }
 
-/// Incomplete Cholesky of `kind` (ic0, or ic1 in [`IC1_ORDERING`]) from the weights in
-/// place, by its type: the factor a later step keeps or refactorises.
+/// Incomplete Cholesky of `kind` (ic0, or ic1 in [`IC1_ORDERING`]) in `dim` dimensions
+/// from the weights in place, by its type: the factor a later step keeps or refactorises.
 pub fn build_ic(
+    dim: usize,
     weights: &CachedWeights,
     kind: PrecondKind,
     shift_hint: Option<f64>,
@@ -59,7 +83,7 @@ pub fn build_ic(
         .ok_or_else(|| Error::invalid("preconditioner", format!("{kind} is no IC")))?;
     IncompleteCholesky::from_weights(
         weights,
-        &step_options(shift_hint).ic_options(fill, Par::Rayon),
+        &step_options(dim, shift_hint).ic_options(fill, Par::Rayon),
     )
 }
 
