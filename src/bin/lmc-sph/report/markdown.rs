@@ -381,8 +381,8 @@ impl Report {
              alone (all an application reads); sprs = CSR with usize indices; whole step = \
              everything alive at once while the step's preconditioner is built (configuration \
              without the kd-tree, weights, \
-             the factor and its scratch, CG workspace, vectors; the factor reads the weights \
-             in place, no sprs copy).\n"
+             the factor and its scratch, CG workspace as the solve left it (the columns with \
+             b ≠ 0 only), vectors; the factor reads the weights in place, no sprs copy).\n"
         );
         let _ = writeln!(s, "| case | what | bytes/particle | total MiB |");
         let _ = writeln!(s, "|---|---|---:|---:|");

@@ -39,8 +39,9 @@ impl MemoryRow {
 /// - step peak: everything alive at once during the preconditioner build: the configuration
 ///   (particles, lists), the weights, the factor `pc` (named, with `factor_nnz` stored
 ///   entries: 8 per offset, 12 per entry, the same again for the values of a failed shift
-///   attempt, 8 per row of scatter), the CG workspace (4 blocks of N D) and the vectors v, x,
-///   b, weights. The weights add only their values (8 per nnz) to the lists (they share
+///   attempt, 8 per row of scatter), the CG workspace as the step's solve left it
+///   (`workspace_bytes`: 4 blocks of N by the columns with b != 0, and b and x packed on
+///   those; one column of the shear field's D) and the vectors v, x, b, weights. The weights add only their values (8 per nnz) to the lists (they share
 ///   their offsets and indices), and the factor is built from them in place: no sprs copy.
 pub fn memory_rows(
     case: Case,
@@ -48,6 +49,7 @@ pub fn memory_rows(
     weights_bytes: usize,
     pc: PrecondKind,
     factor_nnz: usize,
+    workspace_bytes: usize,
 ) -> Vec<MemoryRow> {
     let (n, d) = (case.n, case.dim);
     let particles = n * (8 * d + 24);
@@ -55,7 +57,7 @@ pub fn memory_rows(
     let lists = 8 * (n + 1) + 4 * nnz;
     let sprs = 8 * (n + 1) + 16 * nnz;
     let factor = 8 * (n + 1) + 20 * factor_nnz + 8 * n;
-    let workspace = 4 * n * d * 8;
+    let workspace = workspace_bytes;
     let vectors = 3 * n * d * 8 + 8 * n;
     let step = format!("whole step (peak, {pc})");
     let rows = [

@@ -140,6 +140,7 @@ fn run_case<const D: usize>(
                         s.memory_bytes(),
                         prep.kept_kind(),
                         prep.kept.factor_nnz(),
+                        ws.memory_bytes(),
                     ));
                     memory_done = true;
                 }
