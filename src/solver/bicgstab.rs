@@ -20,9 +20,7 @@ pub fn bicgstab(
     ws: &mut Workspace,
     monitor: Option<Monitor<'_>>,
 ) -> Result<SolveStats> {
-    solve_nonzero(sys, x, ws, monitor, &mut |sys, x, ws, monitor| {
-        on_columns(sys, pc, x, opts, ws, monitor)
-    })
+    solve_nonzero(on_columns, sys, pc, x, opts, ws, monitor)
 }
 
 /// [`bicgstab`] on every column of `sys`.

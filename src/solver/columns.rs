@@ -11,12 +11,19 @@
 
 use super::blas::{all_finite, gather_cols, scatter_cols};
 use super::monitor::{Control, Monitor, Progress};
-use super::{LinearSystem, SolveStats, Workspace};
+use super::{LinearSystem, SolveStats, SolverOptions, Workspace};
 use crate::error::Result;
+use crate::precond::Preconditioner;
 
-/// The signature of a method's solve on a block of columns.
-pub(crate) type Method<'f> = dyn FnMut(&LinearSystem<'_>, &mut [f64], &mut Workspace, Option<Monitor<'_>>) -> Result<SolveStats>
-    + 'f;
+/// A method's solve on every column of a block (the methods' own signature).
+pub(crate) type Method = fn(
+    &LinearSystem<'_>,
+    &dyn Preconditioner,
+    &mut [f64],
+    &SolverOptions,
+    &mut Workspace,
+    Option<Monitor<'_>>,
+) -> Result<SolveStats>;
 
 /// Runs `method` on the columns of `sys` with b != 0 only (all of them when every column, or
 /// none, has b != 0, or when the input's shape is wrong and the method will say so).
@@ -24,16 +31,18 @@ pub(crate) type Method<'f> = dyn FnMut(&LinearSystem<'_>, &mut [f64], &mut Works
 /// In a distributed solve a column is zero only when it is zero on every process: the test
 /// is completed by the workspace's reduction (one collective call, on every process alike).
 pub(crate) fn solve_nonzero(
+    method: Method,
     sys: &LinearSystem<'_>,
+    pc: &dyn Preconditioner,
     x: &mut [f64],
+    opts: &SolverOptions,
     ws: &mut Workspace,
     monitor: Option<Monitor<'_>>,
-    method: &mut Method<'_>,
 ) -> Result<SolveStats> {
     let (n, k) = (sys.op.nrows(), sys.ncols);
     // A wrong shape or a non-finite guess: the method reports it on the full input.
     if k < 2 || n == 0 || sys.b.len() != n * k || x.len() != n * k || !all_finite(x) {
-        return method(sys, x, ws, monitor);
+        return method(sys, pc, x, opts, ws, monitor);
     }
     let mut nonzero = std::mem::take(&mut ws.columns.nonzero);
     nonzero.clear();
@@ -55,7 +64,7 @@ pub(crate) fn solve_nonzero(
     let ka = cols.len();
     if ka == k || ka == 0 {
         ws.columns.cols = cols;
-        return method(sys, x, ws, monitor);
+        return method(sys, pc, x, opts, ws, monitor);
     }
 
     let par = ws.par;
@@ -72,7 +81,7 @@ pub(crate) fn solve_nonzero(
         weights: sys.weights,
     };
     let result = match monitor {
-        None => method(&packed, &mut xp, ws, None),
+        None => method(&packed, pc, &mut xp, opts, ws, None),
         Some(user) => {
             // The user's monitor sees all k columns: the packed ones in their places.
             let mut full = vec![0.0; k];
@@ -86,7 +95,7 @@ pub(crate) fn solve_nonzero(
                     column_residuals: &full,
                 })
             };
-            method(&packed, &mut xp, ws, Some(&mut expand))
+            method(&packed, pc, &mut xp, opts, ws, Some(&mut expand))
         }
     };
     // The answer (or the last iterate of a failed solve), zero in the columns with b = 0.
