@@ -12,7 +12,7 @@
 use super::blas::{all_finite, gather_cols, scatter_cols};
 use super::monitor::{Control, Monitor, Progress};
 use super::{LinearSystem, SolveStats, SolverOptions, Workspace};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::precond::Preconditioner;
 
 /// A method's solve on every column of a block (the methods' own signature).
@@ -98,8 +98,11 @@ pub(crate) fn solve_nonzero(
             method(&packed, pc, &mut xp, opts, ws, Some(&mut expand))
         }
     };
-    // The answer (or the last iterate of a failed solve), zero in the columns with b = 0.
-    scatter_cols(par, &xp, &cols, x, k);
+    // The answer (or the last iterate of a solve that failed), zero in the columns with
+    // b = 0; x as it was when the input was refused.
+    if !matches!(&result, Err(e) if !matches!(e, Error::Solver { .. })) {
+        scatter_cols(par, &xp, &cols, x, k);
+    }
     ws.columns.blocks = [bp, xp];
     ws.columns.cols = cols;
     result

@@ -955,6 +955,16 @@ fn solvers_iterate_only_on_the_columns_that_need_it() {
         assert!(ops.iter().all(|&c| c == 1 || c == 2), "{method}: {ops:?}");
         assert!(pc.counts().iter().all(|&c| c == 1 || c == 2), "{method}");
 
+        // Input refused (a weight too few): an error, and x left as it was.
+        let bad = LinearSystem {
+            weights: Some(&w[1..]),
+            ..sys
+        };
+        let mut xb = vec![1.0; n * k];
+        let refused = krylov(method, &bad, &pc, &mut xb, &opts, &mut ws, None);
+        assert!(refused.is_err(), "{method}");
+        assert!(xb.iter().all(|&v| v == 1.0), "{method}: x untouched");
+
         // Each column alone, from the same start.
         let mut alone_its = Vec::new();
         for col in [0, 2] {
