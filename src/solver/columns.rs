@@ -44,9 +44,8 @@ pub(crate) fn solve_nonzero(
     if k < 2 || n == 0 || sys.b.len() != n * k || x.len() != n * k || !all_finite(x) {
         return method(sys, pc, x, opts, ws, monitor);
     }
-    let mut nonzero = std::mem::take(&mut ws.columns.nonzero);
-    nonzero.clear();
-    nonzero.resize(k, 0.0);
+    // Per column: 1 where some entry of b is not zero, summed over processes.
+    let mut nonzero = vec![0.0; k];
     for row in sys.b.chunks_exact(k) {
         for (flag, &v) in nonzero.iter_mut().zip(row) {
             if v != 0.0 {
@@ -57,18 +56,14 @@ pub(crate) fn solve_nonzero(
     if let Some(g) = &ws.global {
         g.sum(&mut nonzero);
     }
-    let mut cols = std::mem::take(&mut ws.columns.cols);
-    cols.clear();
-    cols.extend((0..k).filter(|&c| nonzero[c] != 0.0));
-    ws.columns.nonzero = nonzero;
+    let cols: Vec<usize> = (0..k).filter(|&c| nonzero[c] != 0.0).collect();
     let ka = cols.len();
     if ka == k || ka == 0 {
-        ws.columns.cols = cols;
         return method(sys, pc, x, opts, ws, monitor);
     }
 
     let par = ws.par;
-    let [mut bp, mut xp] = std::mem::take(&mut ws.columns.blocks);
+    let [mut bp, mut xp] = std::mem::take(&mut ws.columns);
     for block in [&mut bp, &mut xp] {
         block.resize(n * ka, 0.0);
     }
@@ -103,7 +98,6 @@ pub(crate) fn solve_nonzero(
     if !matches!(&result, Err(e) if !matches!(e, Error::Solver { .. })) {
         scatter_cols(par, &xp, &cols, x, k);
     }
-    ws.columns.blocks = [bp, xp];
-    ws.columns.cols = cols;
+    ws.columns = [bp, xp];
     result
 }

@@ -23,9 +23,9 @@ pub struct Workspace {
     pub(crate) par: Par,
     /// Completes dot products over the rows of other processes (distributed solves).
     pub(crate) global: Option<Arc<dyn Reduction>>,
-    /// The columns with b != 0, packed at a method's entry (kept across shapes: a solve on
-    /// the packed columns resizes the blocks above to them).
-    pub(crate) columns: ColumnScratch,
+    /// b and x on the columns with b != 0, packed at a method's entry (`columns.rs`; kept
+    /// across shapes: the solve on those columns sizes the blocks above to them).
+    pub(crate) columns: [Vec<f64>; 2],
 }
 
 impl Workspace {
@@ -46,7 +46,7 @@ impl Workspace {
             reducer: Reducer::with_global(0, 1, par, global.clone()),
             par,
             global,
-            columns: ColumnScratch::default(),
+            columns: [Vec::new(), Vec::new()],
         }
     }
 
@@ -82,27 +82,12 @@ impl Workspace {
 
     /// Bytes held.
     pub fn memory_bytes(&self) -> usize {
-        let packed = self.packed.iter().map(Vec::len).sum::<usize>();
+        let packed = self
+            .packed
+            .iter()
+            .chain(&self.columns)
+            .map(Vec::len)
+            .sum::<usize>();
         ((self.blocks.len() + self.basis.len()) * self.n * self.ncols + packed) * 8
-            + self.columns.memory_bytes()
-    }
-}
-
-/// The scratch of a solve on the columns with b != 0 (`columns::solve_nonzero`), kept in the [`Workspace`] so that a time loop of
-/// same-shaped solves allocates it once.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct ColumnScratch {
-    /// Per column: 1 where some entry of b is not zero (summed over processes).
-    pub(crate) nonzero: Vec<f64>,
-    /// The indices of the columns solved.
-    pub(crate) cols: Vec<usize>,
-    /// b and x on those columns.
-    pub(crate) blocks: [Vec<f64>; 2],
-}
-
-impl ColumnScratch {
-    /// Bytes held.
-    pub(crate) fn memory_bytes(&self) -> usize {
-        self.blocks.iter().map(Vec::len).sum::<usize>() * 8
     }
 }

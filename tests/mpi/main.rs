@@ -100,6 +100,23 @@ fn values(ids: impl Iterator<Item = u64>, k: usize) -> Vec<f64> {
         .collect()
 }
 
+/// The rows of a two-column field `v` (in id order) that this process owns, in its order.
+fn own_rows(ids: &[u64], v: &[f64]) -> Vec<f64> {
+    ids.iter()
+        .flat_map(|&i| v[2 * i as usize..2 * i as usize + 2].to_vec())
+        .collect()
+}
+
+/// Every own row of `xo` within `bound` of the one-process solution `xdot` (id order).
+fn assert_near_one_process(ids: &[u64], xo: &[f64], xdot: &[f64], bound: f64) {
+    for (r, &id) in ids.iter().enumerate() {
+        for c in 0..2 {
+            let d = (xo[2 * r + c] - xdot[2 * id as usize + c]).abs();
+            assert!(d <= bound, "xdot of {id} differs by {d}");
+        }
+    }
+}
+
 fn operator_rows(comm: &Arc<dyn Comm>) {
     fn check<const D: usize>(comm: &Arc<dyn Comm>, n: usize, kernel: KernelKind) {
         let made = whole::<D>(n, kernel, 1.0); // sheared to T = 1: far outside the box
@@ -179,11 +196,7 @@ fn solve(comm: &Arc<dyn Comm>) {
         let mut xdot = v.clone();
         let reference = one.solve(config, &v, &mut xdot, 2).unwrap();
         let mut dist = DistributedSolver::new(opts, Par::Rayon, comm.clone()).unwrap();
-        let vo: Vec<f64> = own
-            .ids
-            .iter()
-            .flat_map(|&i| v[2 * i as usize..2 * i as usize + 2].to_vec())
-            .collect();
+        let vo = own_rows(&own.ids, &v);
         let mut xo = vo.clone();
         let stats = dist.solve(&local, &vo, &mut xo, 2).unwrap();
         let tol = opts.krylov.rtol;
@@ -214,12 +227,7 @@ fn solve(comm: &Arc<dyn Comm>) {
             stats.iterations,
             reference.iterations
         );
-        for (r, &id) in own.ids.iter().enumerate() {
-            for c in 0..2 {
-                let d = (xo[2 * r + c] - xdot[2 * id as usize + c]).abs();
-                assert!(d <= 1e3 * tol, "xdot of {id} differs by {d}");
-            }
-        }
+        assert_near_one_process(&own.ids, &xo, &xdot, 1e3 * tol);
         if comm.rank() == 0 {
             println!(
                 "   {method} + {pc}: {} iterations ({} on one process)",
@@ -253,11 +261,7 @@ fn column_zero_on_some_processes(comm: &Arc<dyn Comm>) {
         .unwrap()
         .solve(config, &v, &mut xdot, 2)
         .unwrap();
-    let vo: Vec<f64> = own
-        .ids
-        .iter()
-        .flat_map(|&i| v[2 * i as usize..2 * i as usize + 2].to_vec())
-        .collect();
+    let vo = own_rows(&own.ids, &v);
     if comm.size() > 1 {
         assert_eq!(
             gather_counts(
@@ -277,12 +281,7 @@ fn column_zero_on_some_processes(comm: &Arc<dyn Comm>) {
     assert!(stats.true_residual <= tol, "{stats:?}");
     // As in `solve`: the same solution to the tolerance, a few hundred tol at most.
     let scale = xdot.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-    for (r, &id) in own.ids.iter().enumerate() {
-        for c in 0..2 {
-            let d = (xo[2 * r + c] - xdot[2 * id as usize + c]).abs();
-            assert!(d <= 1e3 * tol * scale, "xdot of {id} differs by {d}");
-        }
-    }
+    assert_near_one_process(&own.ids, &xo, &xdot, 1e3 * tol * scale);
 }
 
 fn migration(comm: &Arc<dyn Comm>) {

@@ -41,8 +41,9 @@ impl MemoryRow {
 ///   entries: 8 per offset, 12 per entry, the same again for the values of a failed shift
 ///   attempt, 8 per row of scatter), the CG workspace as the step's solve left it
 ///   (`workspace_bytes`: 4 blocks of N by the columns with b != 0, and b and x packed on
-///   those; one column of the shear field's D) and the vectors v, x, b, weights. The weights add only their values (8 per nnz) to the lists (they share
-///   their offsets and indices), and the factor is built from them in place: no sprs copy.
+///   those; one column of the shear field's D) and the vectors v, x, b, weights. The weights
+///   add only their values (8 per nnz) to the lists (they share their offsets and indices),
+///   and the factor is built from them in place: no sprs copy.
 pub fn memory_rows(
     case: Case,
     nnz: usize,
