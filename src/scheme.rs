@@ -20,6 +20,7 @@ use crate::integrate::System;
 use crate::kernel::Kernel;
 use crate::par::Par;
 use crate::particles::Particles;
+use crate::solver::SolveStats;
 use crate::velocity::{VelocitySolver, VelocitySolverOptions};
 
 crate::named_enum! {
@@ -123,6 +124,23 @@ pub struct Scheme<const D: usize> {
     /// next evaluation to build into.
     spare: ConfigurationBuffers,
     spare_particles: Option<Particles<D>>,
+    /// The evaluation of [`Scheme::evaluate_held`], for the next one at the same state.
+    held: Option<Held<D>>,
+}
+
+/// An evaluation kept for the next one at the same state: its state (t, x, v), its
+/// configuration and its solve's record.
+struct Held<const D: usize> {
+    t: f64,
+    x: Vec<f64>,
+    v: Vec<f64>,
+    config: Configuration<D>,
+    record: Option<SolveRecord>,
+}
+
+/// Whether two arrays hold the same bits (`==` would take -0.0 for 0.0).
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 impl<const D: usize> fmt::Debug for Scheme<D> {
@@ -170,6 +188,7 @@ impl<const D: usize> Scheme<D> {
             records: Vec::new(),
             spare: ConfigurationBuffers::default(),
             spare_particles: None,
+            held: None,
         })
     }
 
@@ -193,9 +212,11 @@ impl<const D: usize> Scheme<D> {
         &self.xdot
     }
 
-    /// Sets the warm start of the next solve (e.g. from a snapshot).
+    /// Sets the warm start of the next solve (e.g. from a snapshot); drops a held
+    /// evaluation ([`Scheme::evaluate_held`]), whose xdot this replaces.
     pub fn set_particle_velocity(&mut self, xdot: &[f64]) -> Result<()> {
         check_len("particle velocity", self.xdot.len(), xdot.len())?;
+        self.release_held();
         self.xdot.copy_from_slice(xdot);
         Ok(())
     }
@@ -266,28 +287,72 @@ impl<const D: usize> Scheme<D> {
     /// Evaluates the scheme at (t, x, v): builds the configuration, forms the fluid velocity,
     /// solves for xdot (mass-conserving), records the solve, and returns the configuration.
     /// `xdot` and the fluid velocity are then available through the accessors.
+    ///
+    /// At the state of a held evaluation ([`Scheme::evaluate_held`]: the same bits of t, x
+    /// and v) it takes that evaluation and records its solve instead of solving again.
     pub fn evaluate(&mut self, t: f64, x: &[f64], v: &[f64]) -> Result<Configuration<D>> {
-        self.evaluate_inner(t, x, v, true)
+        if let Some(held) = self.held.take() {
+            if held.t.to_bits() == t.to_bits() && same_bits(&held.x, x) && same_bits(&held.v, v) {
+                self.records.extend(held.record);
+                return Ok(held.config);
+            }
+            self.recycle(held.config);
+        }
+        let (config, stats) = self.evaluate_inner(t, x, v)?;
+        if let Some(s) = stats {
+            self.records.push(SolveRecord::from_stats(t, &s));
+        }
+        Ok(config)
     }
 
-    /// [`Scheme::evaluate`] without recording the solve (for output-time diagnostics, so the
-    /// solve statistics count the time loop's solves only).
-    pub fn evaluate_unrecorded(
-        &mut self,
-        t: f64,
-        x: &[f64],
-        v: &[f64],
-    ) -> Result<Configuration<D>> {
-        self.evaluate_inner(t, x, v, false)
+    /// [`Scheme::evaluate`] for an output time, held: the solve is not recorded now, and
+    /// the configuration stays with the scheme ([`Scheme::held_configuration`]) until the
+    /// next evaluation. When that one is at the same state (the first stage of the next
+    /// step), it takes this evaluation and records its solve: one solve serves both, and
+    /// the results are those a second solve would give (warm started at the solution, it
+    /// would stop at zero iterations).
+    pub fn evaluate_held(&mut self, t: f64, x: &[f64], v: &[f64]) -> Result<()> {
+        let (mut kx, mut kv) = (Vec::new(), Vec::new());
+        if let Some(old) = self.held.take() {
+            (kx, kv) = (old.x, old.v);
+            self.recycle(old.config);
+        }
+        let (config, stats) = self.evaluate_inner(t, x, v)?;
+        kx.clear();
+        kx.extend_from_slice(x);
+        kv.clear();
+        kv.extend_from_slice(v);
+        self.held = Some(Held {
+            t,
+            x: kx,
+            v: kv,
+            config,
+            record: stats.map(|s| SolveRecord::from_stats(t, &s)),
+        });
+        Ok(())
     }
 
+    /// The configuration of the held evaluation ([`Scheme::evaluate_held`]), until the next
+    /// evaluation takes or drops it.
+    pub fn held_configuration(&self) -> Option<&Configuration<D>> {
+        self.held.as_ref().map(|h| &h.config)
+    }
+
+    /// Drops a held evaluation, its memory kept for the next configuration.
+    fn release_held(&mut self) {
+        if let Some(held) = self.held.take() {
+            self.recycle(held.config);
+        }
+    }
+
+    /// The configuration at x, the fluid velocity, and (mass-conserving) the solve's
+    /// statistics.
     fn evaluate_inner(
         &mut self,
         t: f64,
         x: &[f64],
         v: &[f64],
-        record: bool,
-    ) -> Result<Configuration<D>> {
+    ) -> Result<(Configuration<D>, Option<SolveStats>)> {
         let config = self.configuration_reusing(x)?;
         check_len("fluid velocities", self.fluid.len(), v.len())?;
         match self.opts.velocity {
@@ -304,16 +369,14 @@ impl<const D: usize> Scheme<D> {
             }
             VelocityMode::Evolved => self.fluid.copy_from_slice(v),
         }
-        match self.solver.as_mut() {
-            None => self.xdot.copy_from_slice(&self.fluid),
-            Some(solver) => {
-                let stats = solver.solve(&config, &self.fluid, &mut self.xdot, D)?;
-                if record {
-                    self.records.push(SolveRecord::from_stats(t, &stats));
-                }
+        let stats = match self.solver.as_mut() {
+            None => {
+                self.xdot.copy_from_slice(&self.fluid);
+                None
             }
-        }
-        Ok(config)
+            Some(solver) => Some(solver.solve(&config, &self.fluid, &mut self.xdot, D)?),
+        };
+        Ok((config, stats))
     }
 }
 

@@ -94,7 +94,9 @@ pub fn snapshot_stem(scheme: SchemeKind, t: f64) -> String {
 pub fn initial_positions<const D: usize>(opts: &ShearOptions) -> Result<Vec<[f64; D]>> {
     match opts.arrangement {
         Arrangement::Glass => {
-            Ok(glass::<D>(opts.n, opts.seed, opts.kernel, opts.h_factor, &opts.glass)?.0)
+            let p = glass::<D>(opts.n, opts.seed, opts.kernel, opts.h_factor, &opts.glass)?.0;
+            let order = crate::neighbours::hilbert_order(&p)?;
+            Ok(order.into_iter().map(|i| p[i]).collect())
         }
         a => arrange::<D>(a, opts.n, opts.seed),
     }

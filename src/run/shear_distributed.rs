@@ -72,6 +72,9 @@ pub struct DistributedStepper<const D: usize> {
     solver: Option<DistributedSolver>,
     records: Vec<SolveRecord>,
     record: bool,
+    /// The output time's evaluation (t, own positions, its solve), for the next step's
+    /// first stage at the same state.
+    held: Option<(f64, Vec<f64>, Option<SolveRecord>)>,
     stats: MigrationStats,
 }
 
@@ -121,6 +124,7 @@ impl<const D: usize> DistributedStepper<D> {
             solver,
             records: Vec::new(),
             record: true,
+            held: None,
             stats: MigrationStats::default(),
         })
     }
@@ -179,8 +183,10 @@ impl<const D: usize> DistributedStepper<D> {
     }
 
     /// The local configuration of the own positions, the fluid velocity sampled there, and
-    /// (mass-conserving) the solve into `own.xdot`, recorded at `t` when `record` is set.
+    /// (mass-conserving) the solve into `own.xdot`, recorded at `t` when `record` is set,
+    /// held for the next stage at the same state when it is not.
     fn evaluate(&mut self, t: f64) -> Result<LocalSystem<D>> {
+        self.held = None;
         let local = LocalSystem::build(
             &*self.comm,
             &self.own,
@@ -203,14 +209,20 @@ impl<const D: usize> DistributedStepper<D> {
         {
             out.copy_from_slice(&shear_velocity::<D>(&std::array::from_fn(|k| x[k])));
         }
-        match self.solver.as_mut() {
-            None => self.own.xdot.copy_from_slice(&self.own.v),
+        let record = match self.solver.as_mut() {
+            None => {
+                self.own.xdot.copy_from_slice(&self.own.v);
+                None
+            }
             Some(solver) => {
                 let stats = solver.solve(&local, &self.own.v, &mut self.own.xdot, D)?;
-                if self.record {
-                    self.records.push(SolveRecord::from_stats(t, &stats));
-                }
+                Some(SolveRecord::from_stats(t, &stats))
             }
+        };
+        if self.record {
+            self.records.extend(record);
+        } else {
+            self.held = Some((t, self.own.x.clone(), record));
         }
         Ok(local)
     }
@@ -244,7 +256,21 @@ impl<const D: usize> System for DistributedStepper<D> {
         dvdt: &mut [f64],
     ) -> Result<()> {
         self.own.x.copy_from_slice(x);
-        self.evaluate(t)?;
+        // At the output time's state on every process (the first stage after an output),
+        // its solve serves: what a second solve, warm started at the solution, would give.
+        let same = self.held.as_ref().is_some_and(|(th, xh, _)| {
+            th.to_bits() == t.to_bits()
+                && xh.len() == x.len()
+                && xh.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits())
+        });
+        let mut differs = [if same { 0.0 } else { 1.0 }];
+        max_over_ranks(&*self.comm, &mut differs);
+        match self.held.take() {
+            Some((_, _, record)) if differs[0] == 0.0 => self.records.extend(record),
+            _ => {
+                self.evaluate(t)?;
+            }
+        }
         dxdt.copy_from_slice(&self.own.xdot);
         dvdt.fill(0.0);
         Ok(())

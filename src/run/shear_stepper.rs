@@ -95,8 +95,9 @@ pub(crate) type MakeStepper<'a, const D: usize> =
     dyn FnMut(&ShearOptions, SchemeKind, &ShearStart) -> Result<Box<dyn ShearStepper<D> + 'a>> + 'a;
 
 /// Evaluates the scheme at the output time (for the mass-conserving scheme a solve, warm
-/// started from the last one: it is the first stage of the next step, which then starts at the
-/// solution) and packs the state with a fresh residual check.
+/// started from the last one) and packs the state with a fresh residual check. The
+/// evaluation is held ([`Scheme::evaluate_held`]): the next step's first stage, at the same
+/// state, takes it instead of solving again.
 pub(crate) fn output<const D: usize>(
     opts: &ShearOptions,
     scheme: &mut Scheme<D>,
@@ -106,14 +107,15 @@ pub(crate) fn output<const D: usize>(
     t: f64,
     step: usize,
 ) -> Result<Snapshot> {
-    let config = scheme.evaluate_unrecorded(t, x, v)?;
+    scheme.evaluate_held(t, x, v)?;
+    let config = scheme.held_configuration().expect("held just now");
     let fluid = scheme.fluid_velocity().to_vec();
     let xdot = scheme.particle_velocity().to_vec();
     // A fresh matrix-free check of Eq. (1), independent of the strategy the solves used.
     let check = match kind {
         SchemeKind::MassConserving => {
             true_residual(
-                &config,
+                config,
                 Strategy::OnTheFly,
                 &fluid,
                 &xdot,
@@ -124,7 +126,7 @@ pub(crate) fn output<const D: usize>(
         }
         SchemeKind::Standard => 0.0,
     };
-    let snapshot = shear_snapshot(
+    Ok(shear_snapshot(
         opts,
         kind,
         config.domain(),
@@ -145,9 +147,7 @@ pub(crate) fn output<const D: usize>(
             VelocityMode::Evolved => v.to_vec(),
         },
         xdot,
-    );
-    scheme.recycle(config);
-    Ok(snapshot)
+    ))
 }
 
 /// A shear snapshot of whole arrays (every particle, in id order): flat positions, masses,

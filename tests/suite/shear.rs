@@ -435,3 +435,79 @@ fn scheme_rates_from_recycled_configurations_equal_fresh_ones() {
         }
     }
 }
+
+/// An output time's evaluation (`Scheme::evaluate_held`) serves the next stage at the same
+/// state: the rates are bit for bit those of a second solve (which, warm started at the
+/// solution, stops at zero iterations), and the record is the held solve's. At another
+/// state, or after a new warm start, the scheme solves again.
+#[test]
+fn a_held_evaluation_serves_the_next_stage_at_its_state() {
+    use lmc_sph::integrate::System;
+    use lmc_sph::problems::{arrange, shear_velocity, unit_box_particles};
+    use lmc_sph::scheme::{Scheme, SchemeOptions};
+    let pos = arrange::<2>(Arrangement::Perturbed, 900, 5).unwrap();
+    let p = unit_box_particles(pos, 1.0).unwrap();
+    let x: Vec<f64> = p.positions().iter().flatten().copied().collect();
+    let v: Vec<f64> = p.positions().iter().flat_map(shear_velocity).collect();
+    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+    let field: lmc_sph::scheme::VelocityField<2> = std::sync::Arc::new(|x, _| shear_velocity(x));
+    for velocity in [VelocityMode::Prescribed, VelocityMode::Evolved] {
+        let make = || {
+            let opts = SchemeOptions {
+                velocity,
+                ..Default::default()
+            };
+            let field = (velocity == VelocityMode::Prescribed).then(|| field.clone());
+            let (m, h) = (p.masses().to_vec(), p.h().to_vec());
+            let domain = Domain::periodic_unit();
+            Scheme::<2>::new(opts, domain, kernel, m, h, field, Par::Rayon).unwrap()
+        };
+        let (mut held, mut plain) = (make(), make());
+        let n = x.len();
+        let (mut dx, mut dv, mut px, mut pv) =
+            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        held.evaluate_held(0.5, &x, &v).unwrap();
+        assert!(
+            held.records().is_empty(),
+            "an output's solve is not recorded yet"
+        );
+        assert!(held.held_configuration().is_some());
+        held.rates(0.5, &x, &v, &mut dx, &mut dv).unwrap();
+        assert!(held.held_configuration().is_none());
+        drop(plain.evaluate(0.5, &x, &v).unwrap());
+        plain.rates(0.5, &x, &v, &mut px, &mut pv).unwrap();
+        assert_eq!(bits(&dx), bits(&px), "{velocity:?}");
+        assert_eq!(bits(&dv), bits(&pv), "{velocity:?}");
+        let (h, q) = (held.records(), plain.records());
+        assert_eq!(h.len(), 1);
+        assert!(h[0].iterations > 0);
+        assert_eq!(h[0].iterations, q[0].iterations);
+        assert_eq!(
+            q[1].iterations, 0,
+            "the second solve has nothing left to do"
+        );
+        // Another state (not a translation, which leaves A as it was): solved and recorded
+        // anew.
+        let moved: Vec<f64> = x
+            .iter()
+            .enumerate()
+            .map(|(k, xi)| (xi + 2e-3 * (k as f64).sin()).rem_euclid(1.0))
+            .collect();
+        held.evaluate_held(0.5, &x, &v).unwrap();
+        held.rates(0.5, &moved, &v, &mut dx, &mut dv).unwrap();
+        plain.rates(0.5, &moved, &v, &mut px, &mut pv).unwrap();
+        assert_eq!(bits(&dx), bits(&px));
+        assert_eq!(held.records().len(), 2);
+        assert!(held.records()[1].iterations > 0);
+        // A new warm start drops what was held: the next stage solves from it.
+        held.evaluate_held(0.5, &x, &v).unwrap();
+        held.set_particle_velocity(&v).unwrap();
+        assert!(held.held_configuration().is_none());
+        held.rates(0.5, &x, &v, &mut dx, &mut dv).unwrap();
+        assert_eq!(held.records().len(), 3);
+        assert!(held.records()[2].iterations > 0);
+        plain.set_particle_velocity(&v).unwrap();
+        plain.rates(0.5, &x, &v, &mut px, &mut pv).unwrap();
+        assert_eq!(bits(&dx), bits(&px));
+    }
+}

@@ -2,7 +2,7 @@
 //! orders eliminate them first), and the clusters they join
 //! ([`IcOptions::cluster_coupling`](super::IcOptions::cluster_coupling)).
 
-use super::rows::{map_rows, Ix, PATTERN_BLOCK};
+use super::rows::{map_rows, pattern_block, Ix};
 use crate::par::Par;
 
 /// The diagonal of the rows (0 where a row has none).
@@ -78,9 +78,10 @@ impl Clusters {
         // The strong entries (i, j != i), found in parallel blocks and joined in order. Both
         // triangles are read, so that a pair is strong when either of its entries is,
         // whatever the numbering (a_ij and a_ji may differ in the last bit).
-        let blocks = map_rows(par, n.div_ceil(PATTERN_BLOCK), |b| {
+        let size = pattern_block(n);
+        let blocks = map_rows(par, n.div_ceil(size), |b| {
             let mut pairs = Vec::new();
-            for i in b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK) {
+            for i in b * size..n.min((b + 1) * size) {
                 for q in ip[i] - o..ip[i + 1] - o {
                     let j = ind[q].ix();
                     if j != i && strong_entry(val[q], t2, diag[i], diag[j]) {

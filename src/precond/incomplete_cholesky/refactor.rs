@@ -7,7 +7,7 @@ use sprs::CsMat;
 
 use super::numeric::Factoriser;
 use super::options::IcOptions;
-use super::rows::{Ix, PATTERN_BLOCK};
+use super::rows::{pattern_block, Ix};
 use super::IncompleteCholesky;
 use crate::error::{Error, Result};
 use crate::operator::{CachedWeights, Form};
@@ -199,8 +199,9 @@ impl IncompleteCholesky {
     ) -> PatternFit {
         let n = self.offsets.len() - 1;
         let o = ip[0];
-        let nblocks = n.div_ceil(PATTERN_BLOCK);
-        let rows = |b: usize| b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK);
+        let size = pattern_block(n);
+        let nblocks = n.div_ceil(size);
+        let rows = |b: usize| b * size..n.min((b + 1) * size);
         let mut slices: Vec<(usize, Option<&mut [f64]>)> = Vec::with_capacity(nblocks);
         match out {
             Some(out) => {
@@ -220,7 +221,7 @@ impl IncompleteCholesky {
         // `slot[c]`: where column c sits in the current pattern row (u32::MAX: not in it).
         let block = |slot: &mut Vec<u32>, (b, mut out): (usize, Option<&mut [f64]>)| {
             let mut fit = PatternFit::default();
-            let first = self.offsets[b * PATTERN_BLOCK];
+            let first = self.offsets[b * size];
             for i in rows(b) {
                 let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
                 for (t, &c) in self.cols[lo..hi - 1].iter().enumerate() {

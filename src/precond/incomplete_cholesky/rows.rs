@@ -29,8 +29,12 @@ impl Ix for u32 {
 }
 
 /// Rows of one parallel task (building the pattern, the adjacency or the clusters' strong
-/// pairs, placing new values on a kept pattern).
-pub(super) const PATTERN_BLOCK: usize = 4096;
+/// pairs, placing new values on a kept pattern) for n rows: 4096, or an eighth of the rows
+/// (at least 256) where that leaves too few tasks for the threads. A function of n alone,
+/// and nothing built depends on it but the tasks.
+pub(super) fn pattern_block(n: usize) -> usize {
+    n.div_ceil(8).clamp(256, 4096)
+}
 
 /// `(0..n).map(f)`, on rayon for [`Par::Rayon`] (in order either way).
 pub(super) fn map_rows<T: Send>(

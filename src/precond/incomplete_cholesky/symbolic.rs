@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use super::clusters::{diagonal_of, strong_rows, Clusters};
 use super::options::{check_threshold, IcFill, IcOptions, IcOrdering};
 use super::ordering::{inverse, partitioned, rcm, strong_first};
-use super::rows::{join_blocks, map_rows, Ix, PATTERN_BLOCK};
+use super::rows::{join_blocks, map_rows, pattern_block, Ix};
 use crate::error::{Error, Result};
 use crate::par::{concat, Par};
 
@@ -104,8 +104,9 @@ impl Symbolic {
         // Per task: `stamp[j] == i` marks column j as taken by row i; `dense[j]` holds A's
         // value in row i's column j while row i is built (zero elsewhere and after it), so
         // that only the column indices are sorted.
+        let size = pattern_block(n);
         let pattern = |(stamp, dense, row): &mut Scratch, b: usize| {
-            let rows = b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK);
+            let rows = b * size..n.min((b + 1) * size);
             let mut ends = Vec::with_capacity(rows.len());
             // Room for A's lower triangle and as much fill again (no regrowth at ic1).
             let room = rows.len() * (ip[n] - ip[0]).div_ceil(n.max(1));
@@ -192,7 +193,7 @@ impl Symbolic {
         };
         // Blocks of rows, in parallel, then joined in order (a block's rows do not depend on
         // the scratch it was built with).
-        let nblocks = n.div_ceil(PATTERN_BLOCK);
+        let nblocks = n.div_ceil(size);
         let blocks: Vec<_> = match par {
             Par::Seq => {
                 let mut scratch = init();
@@ -248,8 +249,9 @@ impl Adjacency {
         inv: Option<&[usize]>,
     ) -> Self {
         let o = ip[0];
-        let blocks = map_rows(par, n.div_ceil(PATTERN_BLOCK), |b| {
-            let rows = b * PATTERN_BLOCK..n.min((b + 1) * PATTERN_BLOCK);
+        let size = pattern_block(n);
+        let blocks = map_rows(par, n.div_ceil(size), |b| {
+            let rows = b * size..n.min((b + 1) * size);
             let mut cols = Vec::with_capacity(rows.len() * (ip[n] - o).div_ceil(2 * n.max(1)));
             let mut ends = Vec::with_capacity(rows.len());
             for i in rows {
