@@ -4,9 +4,10 @@
 //! at its initial value, and in the standard scheme it does not.
 
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use super::shear_options::ser_display;
@@ -130,46 +131,60 @@ pub fn initial_positions<const D: usize>(opts: &ShearOptions) -> Result<Vec<[f64
 pub fn run_shear<const D: usize>(
     opts: &ShearOptions,
     par: Par,
-    progress: &mut dyn FnMut(Progress),
+    progress: &mut (dyn FnMut(Progress) + Send),
 ) -> Result<ShearResult> {
     let kernel = Kernel::new(opts.kernel, D)?;
     let domain = Domain::<D>::periodic_unit();
-    run_shear_with::<D>(opts, true, progress, &mut |opts, kind, start| {
-        let scheme_cfg = SchemeOptions {
-            kind,
-            velocity: opts.velocity,
-            gradient: opts.gradient,
-            solver: opts.solver,
-        };
-        let field: crate::scheme::VelocityField<D> =
-            Arc::new(|x: &[f64; D], _t: f64| shear_velocity(x));
-        let mut scheme = Scheme::new(
-            scheme_cfg,
-            domain,
-            kernel,
-            start.masses.clone(),
-            start.h.clone(),
-            Some(field),
-            par,
-        )?;
-        scheme.set_particle_velocity(&start.xdot)?;
-        let integrator = Integrator::new(opts.integrator, start.x.len(), start.v.len());
-        Ok(Box::new(LocalStepper {
-            scheme,
-            integrator,
-            x: start.x.clone(),
-            v: start.v.clone(),
-        }))
-    })
+    let concurrent = par == Par::Rayon;
+    run_shear_with::<D>(
+        opts,
+        true,
+        concurrent,
+        progress,
+        &mut |opts, kind, start| {
+            let scheme_cfg = SchemeOptions {
+                kind,
+                velocity: opts.velocity,
+                gradient: opts.gradient,
+                solver: opts.solver,
+            };
+            let field: crate::scheme::VelocityField<D> =
+                Arc::new(|x: &[f64; D], _t: f64| shear_velocity(x));
+            let mut scheme = Scheme::new(
+                scheme_cfg,
+                domain,
+                kernel,
+                start.masses.clone(),
+                start.h.clone(),
+                Some(field),
+                par,
+            )?;
+            scheme.set_particle_velocity(&start.xdot)?;
+            let integrator = Integrator::new(opts.integrator, start.x.len(), start.v.len());
+            Ok(Box::new(LocalStepper {
+                scheme,
+                integrator,
+                x: start.x.clone(),
+                v: start.v.clone(),
+            }))
+        },
+    )
 }
+
+/// Up to this many particles the schemes of a run may step at once: one scheme's loops
+/// leave cores idle at such sizes (the triangular sweeps and the factorisation run on one
+/// thread below 12,500 rows), and two configurations of them are small.
+pub const CONCURRENT_SCHEMES_MAX_N: usize = 100_000;
 
 /// [`run_shear`] with the stepper that `make` builds for each scheme; `writes`: whether this
 /// process writes the outputs (every process of a distributed run computes the same result,
-/// one writes it).
+/// one writes it); `concurrent`: whether the schemes may step at once (on rayon, up to
+/// [`CONCURRENT_SCHEMES_MAX_N`] particles; each scheme's bits do not depend on it).
 pub(crate) fn run_shear_with<'a, const D: usize>(
     opts: &ShearOptions,
     writes: bool,
-    progress: &mut dyn FnMut(Progress),
+    concurrent: bool,
+    progress: &mut (dyn FnMut(Progress) + Send),
     make: &mut MakeStepper<'a, D>,
 ) -> Result<ShearResult> {
     opts.validate_for(D, writes)?;
@@ -215,8 +230,7 @@ pub(crate) fn run_shear_with<'a, const D: usize>(
     let mut resolved = opts.clone();
     resolved.solver.precond = Some(opts.solver.precond_for(D, masses.len()));
     let opts = &resolved;
-    let mut runs = Vec::new();
-    let mut initial_max_abs = f64::NAN;
+    let mut steppers = Vec::with_capacity(schemes.len());
     for &kind in &schemes {
         let v: Vec<f64> = match &restart {
             Some(s) => s.v.clone(),
@@ -232,15 +246,33 @@ pub(crate) fn run_shear_with<'a, const D: usize>(
             masses: masses.clone(),
             h: h.clone(),
         };
-        let mut stepper = make(opts, kind, &start)?;
-        let run = time_loop::<D>(opts, &mut *stepper, kind, t0, step0, writes, progress)?;
-        if let Some(first) = run.times.first() {
-            if first.t == 0.0 && initial_max_abs.is_nan() {
-                initial_max_abs = first.max_abs;
-            }
-        }
-        runs.push(run);
+        steppers.push((kind, make(opts, kind, &start)?));
     }
+    let run_one = |(kind, stepper): &mut (SchemeKind, Box<dyn ShearStepper<D> + Send + 'a>),
+                   progress: &mut dyn FnMut(Progress)| {
+        time_loop::<D>(opts, &mut **stepper, *kind, t0, step0, writes, progress)
+    };
+    let runs = if concurrent && steppers.len() > 1 && masses.len() <= CONCURRENT_SCHEMES_MAX_N {
+        // Every scheme runs to its end; the first error in the schemes' order is the run's.
+        let shared = Mutex::new(progress);
+        let report = |p: Progress| (*shared.lock().expect("a progress report panicked"))(p);
+        let done: Vec<Result<ShearRun>> = steppers
+            .par_iter_mut()
+            .map(|s| run_one(s, &mut |p| report(p)))
+            .collect();
+        done.into_iter().collect::<Result<Vec<_>>>()?
+    } else {
+        let mut runs = Vec::with_capacity(steppers.len());
+        for s in &mut steppers {
+            runs.push(run_one(s, &mut *progress)?);
+        }
+        runs
+    };
+    let initial_max_abs = runs
+        .iter()
+        .filter_map(|run| run.times.first())
+        .find(|first| first.t == 0.0)
+        .map_or(f64::NAN, |first| first.max_abs);
     let result = ShearResult {
         runs,
         options: opts.clone(),

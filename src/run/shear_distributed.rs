@@ -39,7 +39,7 @@ pub fn run_shear_distributed<const D: usize>(
     comm: Arc<dyn Comm>,
     dist: &DistributedOptions,
     par: Par,
-    progress: &mut dyn FnMut(Progress),
+    progress: &mut (dyn FnMut(Progress) + Send),
 ) -> Result<ShearResult> {
     if opts.velocity != VelocityMode::Prescribed {
         return Err(Error::invalid(
@@ -51,7 +51,8 @@ pub fn run_shear_distributed<const D: usize>(
     let domain = Domain::<D>::periodic_unit();
     let writes = comm.rank() == 0;
     let dist = *dist;
-    run_shear_with::<D>(opts, writes, progress, &mut |opts, kind, start| {
+    // The schemes one after the other: the processes' collectives must come in one order.
+    run_shear_with::<D>(opts, writes, false, progress, &mut |opts, kind, start| {
         let stepper =
             DistributedStepper::new(comm.clone(), opts, kind, start, domain, kernel, par, dist)?;
         Ok(Box::new(stepper))

@@ -91,8 +91,8 @@ impl<const D: usize> ShearStepper<D> for LocalStepper<D> {
 }
 
 /// A stepper for one scheme from the start.
-pub(crate) type MakeStepper<'a, const D: usize> =
-    dyn FnMut(&ShearOptions, SchemeKind, &ShearStart) -> Result<Box<dyn ShearStepper<D> + 'a>> + 'a;
+pub(crate) type MakeStepper<'a, const D: usize> = dyn FnMut(&ShearOptions, SchemeKind, &ShearStart) -> Result<Box<dyn ShearStepper<D> + Send + 'a>>
+    + 'a;
 
 /// Evaluates the scheme at the output time (for the mass-conserving scheme a solve, warm
 /// started from the last one) and packs the state with a fresh residual check. The

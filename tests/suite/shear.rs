@@ -255,6 +255,51 @@ fn restart_and_thread_count_are_bit_exact() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// On rayon the two schemes step at once (`CONCURRENT_SCHEMES_MAX_N`); sequentially
+/// (`Par::Seq`) one after the other: the same bits and records either way, and every scheme
+/// reports its progress at each output time, in time order.
+#[test]
+fn concurrent_schemes_equal_sequential_ones_and_report_progress() {
+    let run = |par: Par, name: &str| {
+        let d = tmp_dir(name);
+        let mut reports = Vec::new();
+        let r = run_shear::<2>(&small(&d), par, &mut |p| reports.push((p.scheme, p.t))).unwrap();
+        let _ = std::fs::remove_dir_all(&d);
+        (r, reports)
+    };
+    let (a, ra) = run(Par::Rayon, "concurrent");
+    let (b, rb) = run(Par::Seq, "sequential");
+    assert_eq!(a.runs.len(), 2);
+    for (x, y) in a.runs.iter().zip(&b.runs) {
+        assert_eq!(x.scheme, y.scheme);
+        let (fx, fy) = (
+            x.final_state.as_ref().unwrap(),
+            y.final_state.as_ref().unwrap(),
+        );
+        assert_eq!(bits(&fx.positions), bits(&fy.positions), "{}", x.scheme);
+        assert_eq!(bits(&fx.xdot), bits(&fy.xdot), "{}", x.scheme);
+        assert_eq!(format!("{:?}", x.times), format!("{:?}", y.times));
+        let its =
+            |r: &lmc_sph::run::ShearRun| r.records.iter().map(|s| s.iterations).collect::<Vec<_>>();
+        assert_eq!(its(x), its(y));
+    }
+    for reports in [&ra, &rb] {
+        for run in &a.runs {
+            let ts: Vec<f64> = reports
+                .iter()
+                .filter(|r| r.0 == run.scheme)
+                .map(|r| r.1)
+                .collect();
+            assert_eq!(ts.len(), run.times.len(), "{}", run.scheme);
+            assert!(ts.windows(2).all(|w| w[0] < w[1]));
+        }
+    }
+    // Sequentially, the first scheme reports all its times before the second begins.
+    assert!(rb[..a.runs[0].times.len()]
+        .iter()
+        .all(|r| r.0 == a.runs[0].scheme));
+}
+
 #[test]
 fn bad_options_fail_before_any_work() {
     let good = ShearOptions {
