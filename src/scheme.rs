@@ -126,6 +126,8 @@ pub struct Scheme<const D: usize> {
     spare_particles: Option<Particles<D>>,
     /// The evaluation of [`Scheme::evaluate_held`], for the next one at the same state.
     held: Option<Held<D>>,
+    /// A standard stage's positions, wrapped into the box ([`System::rates`]).
+    stage_positions: Vec<[f64; D]>,
 }
 
 /// An evaluation kept for the next one at the same state: its state (t, x, v), its
@@ -189,6 +191,7 @@ impl<const D: usize> Scheme<D> {
             spare: ConfigurationBuffers::default(),
             spare_particles: None,
             held: None,
+            stage_positions: Vec::new(),
         })
     }
 
@@ -338,6 +341,39 @@ impl<const D: usize> Scheme<D> {
         self.held.as_ref().map(|h| &h.config)
     }
 
+    /// Whether a stage's rates need no configuration: the standard scheme moves with the
+    /// fluid velocity, and without an acceleration hook nothing else reads the neighbours
+    /// (the prescribed velocity ignores the state v; the evolved one keeps it).
+    fn rates_need_no_configuration(&self) -> bool {
+        self.opts.kind == SchemeKind::Standard
+            && (self.opts.velocity == VelocityMode::Prescribed || self.accel.is_none())
+    }
+
+    /// The standard scheme's stage without a configuration: xdot = v, the field sampled at
+    /// the positions wrapped into the box as a configuration would hold them (the same bits
+    /// and errors as [`Scheme::evaluate`]'s).
+    fn standard_rates(&mut self, t: f64, x: &[f64], v: &[f64]) -> Result<()> {
+        self.release_held();
+        check_len("positions", self.masses.len() * D, x.len())?;
+        crate::error::check_finite("positions", x)?;
+        check_len("fluid velocities", self.fluid.len(), v.len())?;
+        match self.opts.velocity {
+            VelocityMode::Prescribed => {
+                let f = self.field.as_ref().expect("checked at construction");
+                let p = &mut self.stage_positions;
+                p.clear();
+                p.extend(x.chunks_exact(D).map(|c| std::array::from_fn(|k| c[k])));
+                self.domain.wrap_all(p)?;
+                for (p, out) in p.iter().zip(self.fluid.chunks_exact_mut(D)) {
+                    out.copy_from_slice(&f(p, t));
+                }
+            }
+            VelocityMode::Evolved => self.fluid.copy_from_slice(v),
+        }
+        self.xdot.copy_from_slice(&self.fluid);
+        Ok(())
+    }
+
     /// Drops a held evaluation, its memory kept for the next configuration.
     fn release_held(&mut self) {
         if let Some(held) = self.held.take() {
@@ -389,6 +425,12 @@ impl<const D: usize> System for Scheme<D> {
         dxdt: &mut [f64],
         dvdt: &mut [f64],
     ) -> Result<()> {
+        if self.rates_need_no_configuration() {
+            self.standard_rates(t, x, v)?;
+            dxdt.copy_from_slice(&self.xdot);
+            dvdt.fill(0.0);
+            return Ok(());
+        }
         let config = self.evaluate(t, x, v)?;
         dxdt.copy_from_slice(&self.xdot);
         match self.opts.velocity {

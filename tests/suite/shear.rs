@@ -556,3 +556,59 @@ fn a_held_evaluation_serves_the_next_stage_at_its_state() {
         assert_eq!(bits(&dx), bits(&px));
     }
 }
+
+/// The standard scheme's stages build no configuration (xdot = v needs no neighbours): the
+/// rates are still those of `Scheme::evaluate` bit for bit, at positions outside the box
+/// too (wrapped as a configuration wraps them), and a non-finite position is refused.
+#[test]
+fn standard_rates_without_a_configuration_equal_evaluated_ones() {
+    use lmc_sph::integrate::System;
+    use lmc_sph::problems::{arrange, shear_velocity, unit_box_particles};
+    use lmc_sph::scheme::{Scheme, SchemeOptions};
+    let pos = arrange::<2>(Arrangement::Perturbed, 400, 6).unwrap();
+    let p = unit_box_particles(pos, 1.0).unwrap();
+    // Shifted by whole and partial box lengths: a stage's positions need not lie inside.
+    let x: Vec<f64> = p
+        .positions()
+        .iter()
+        .flatten()
+        .enumerate()
+        .map(|(k, c)| c + [1.0, -0.25, -2.0, 0.5][k % 4])
+        .collect();
+    let v: Vec<f64> = p.positions().iter().flat_map(shear_velocity).collect();
+    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+    let field: lmc_sph::scheme::VelocityField<2> =
+        std::sync::Arc::new(|x, t| [0.0, (2.0 * std::f64::consts::PI * x[0]).sin() * (1.0 + t)]);
+    for velocity in [VelocityMode::Prescribed, VelocityMode::Evolved] {
+        let make = || {
+            let opts = SchemeOptions {
+                kind: SchemeKind::Standard,
+                velocity,
+                ..Default::default()
+            };
+            let field = (velocity == VelocityMode::Prescribed).then(|| field.clone());
+            let (m, h) = (p.masses().to_vec(), p.h().to_vec());
+            let domain = Domain::periodic_unit();
+            Scheme::<2>::new(opts, domain, kernel, m, h, field, Par::Rayon).unwrap()
+        };
+        let (mut staged, mut evaluated) = (make(), make());
+        let n = x.len();
+        let (mut dx, mut dv) = (vec![0.0; n], vec![1.0; n]);
+        staged.rates(0.3, &x, &v, &mut dx, &mut dv).unwrap();
+        drop(evaluated.evaluate(0.3, &x, &v).unwrap());
+        assert_eq!(
+            bits(&dx),
+            bits(evaluated.particle_velocity()),
+            "{velocity:?}"
+        );
+        assert_eq!(
+            bits(staged.fluid_velocity()),
+            bits(evaluated.fluid_velocity())
+        );
+        assert!(dv.iter().all(|&a| a == 0.0));
+        assert!(staged.records().is_empty());
+        let mut bad = x.clone();
+        bad[7] = f64::NAN;
+        assert!(staged.rates(0.3, &bad, &v, &mut dx, &mut dv).is_err());
+    }
+}
