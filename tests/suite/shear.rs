@@ -481,6 +481,34 @@ fn scheme_rates_from_recycled_configurations_equal_fresh_ones() {
     }
 }
 
+/// A 2D scheme of `kind` for the particles `p` in the periodic unit box, the Gaussian at
+/// h = Delta; `field` is the prescribed velocity (taken in that mode only).
+fn scheme_of(
+    p: &lmc_sph::particles::Particles<2>,
+    kind: SchemeKind,
+    velocity: VelocityMode,
+    field: &lmc_sph::scheme::VelocityField<2>,
+) -> lmc_sph::scheme::Scheme<2> {
+    let opts = lmc_sph::scheme::SchemeOptions {
+        kind,
+        velocity,
+        ..Default::default()
+    };
+    let field = (velocity == VelocityMode::Prescribed).then(|| field.clone());
+    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
+    let (m, h) = (p.masses().to_vec(), p.h().to_vec());
+    lmc_sph::scheme::Scheme::new(
+        opts,
+        Domain::periodic_unit(),
+        kernel,
+        m,
+        h,
+        field,
+        Par::Rayon,
+    )
+    .unwrap()
+}
+
 /// An output time's evaluation (`Scheme::evaluate_held`) serves the next stage at the same
 /// state: the rates are bit for bit those of a second solve (which, warm started at the
 /// solution, stops at zero iterations), and the record is the held solve's. At another
@@ -489,24 +517,13 @@ fn scheme_rates_from_recycled_configurations_equal_fresh_ones() {
 fn a_held_evaluation_serves_the_next_stage_at_its_state() {
     use lmc_sph::integrate::System;
     use lmc_sph::problems::{arrange, shear_velocity, unit_box_particles};
-    use lmc_sph::scheme::{Scheme, SchemeOptions};
     let pos = arrange::<2>(Arrangement::Perturbed, 900, 5).unwrap();
     let p = unit_box_particles(pos, 1.0).unwrap();
     let x: Vec<f64> = p.positions().iter().flatten().copied().collect();
     let v: Vec<f64> = p.positions().iter().flat_map(shear_velocity).collect();
-    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
     let field: lmc_sph::scheme::VelocityField<2> = std::sync::Arc::new(|x, _| shear_velocity(x));
     for velocity in [VelocityMode::Prescribed, VelocityMode::Evolved] {
-        let make = || {
-            let opts = SchemeOptions {
-                velocity,
-                ..Default::default()
-            };
-            let field = (velocity == VelocityMode::Prescribed).then(|| field.clone());
-            let (m, h) = (p.masses().to_vec(), p.h().to_vec());
-            let domain = Domain::periodic_unit();
-            Scheme::<2>::new(opts, domain, kernel, m, h, field, Par::Rayon).unwrap()
-        };
+        let make = || scheme_of(&p, SchemeKind::MassConserving, velocity, &field);
         let (mut held, mut plain) = (make(), make());
         let n = x.len();
         let (mut dx, mut dv, mut px, mut pv) =
@@ -564,7 +581,6 @@ fn a_held_evaluation_serves_the_next_stage_at_its_state() {
 fn standard_rates_without_a_configuration_equal_evaluated_ones() {
     use lmc_sph::integrate::System;
     use lmc_sph::problems::{arrange, shear_velocity, unit_box_particles};
-    use lmc_sph::scheme::{Scheme, SchemeOptions};
     let pos = arrange::<2>(Arrangement::Perturbed, 400, 6).unwrap();
     let p = unit_box_particles(pos, 1.0).unwrap();
     // Shifted by whole and partial box lengths: a stage's positions need not lie inside.
@@ -576,21 +592,10 @@ fn standard_rates_without_a_configuration_equal_evaluated_ones() {
         .map(|(k, c)| c + [1.0, -0.25, -2.0, 0.5][k % 4])
         .collect();
     let v: Vec<f64> = p.positions().iter().flat_map(shear_velocity).collect();
-    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
     let field: lmc_sph::scheme::VelocityField<2> =
         std::sync::Arc::new(|x, t| [0.0, (2.0 * std::f64::consts::PI * x[0]).sin() * (1.0 + t)]);
     for velocity in [VelocityMode::Prescribed, VelocityMode::Evolved] {
-        let make = || {
-            let opts = SchemeOptions {
-                kind: SchemeKind::Standard,
-                velocity,
-                ..Default::default()
-            };
-            let field = (velocity == VelocityMode::Prescribed).then(|| field.clone());
-            let (m, h) = (p.masses().to_vec(), p.h().to_vec());
-            let domain = Domain::periodic_unit();
-            Scheme::<2>::new(opts, domain, kernel, m, h, field, Par::Rayon).unwrap()
-        };
+        let make = || scheme_of(&p, SchemeKind::Standard, velocity, &field);
         let (mut staged, mut evaluated) = (make(), make());
         let n = x.len();
         let (mut dx, mut dv) = (vec![0.0; n], vec![1.0; n]);
