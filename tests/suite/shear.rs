@@ -416,38 +416,16 @@ fn solver_failure_mid_run_is_reported_with_time_and_step() {
 /// configurations built anew, step after step, for both schemes and both velocity modes.
 #[test]
 fn scheme_rates_from_recycled_configurations_equal_fresh_ones() {
-    use lmc_sph::gradient::GradientKind;
     use lmc_sph::integrate::System;
     use lmc_sph::problems::{arrange, shear_velocity, unit_box_particles};
-    use lmc_sph::scheme::{Scheme, SchemeOptions};
-    use lmc_sph::velocity::VelocitySolverOptions;
     let pos = arrange::<2>(Arrangement::Perturbed, 900, 4).unwrap();
     let p = unit_box_particles(pos, 1.0).unwrap();
     let x0: Vec<f64> = p.positions().iter().flatten().copied().collect();
-    let kernel = Kernel::new(KernelKind::Gaussian, 2).unwrap();
     let field: lmc_sph::scheme::VelocityField<2> = std::sync::Arc::new(|x, _| shear_velocity(x));
     for kind in SchemeKind::ALL {
         for velocity in [VelocityMode::Prescribed, VelocityMode::Evolved] {
-            let make = || {
-                let opts = SchemeOptions {
-                    kind,
-                    velocity,
-                    gradient: GradientKind::Corrected,
-                    solver: VelocitySolverOptions::default(),
-                };
-                let field = (velocity == VelocityMode::Prescribed).then(|| field.clone());
-                let (m, h) = (p.masses().to_vec(), p.h().to_vec());
-                Scheme::<2>::new(
-                    opts,
-                    Domain::periodic_unit(),
-                    kernel,
-                    m,
-                    h,
-                    field,
-                    Par::Rayon,
-                )
-                .unwrap()
-            };
+            // The default gradient (corrected) and solver.
+            let make = || scheme_of(&p, kind, velocity, &field);
             let (mut recycling, mut fresh) = (make(), make());
             let (mut x, mut v) = (
                 x0.clone(),
