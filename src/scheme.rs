@@ -140,8 +140,32 @@ struct Held<const D: usize> {
     record: Option<SolveRecord>,
 }
 
+/// The fluid velocity at `positions` (wrapped into the box, as a configuration holds them)
+/// into `fluid`: the field at time t (prescribed; present by construction) or the state v
+/// (evolved).
+fn sample_fluid<const D: usize>(
+    mode: VelocityMode,
+    field: Option<&VelocityField<D>>,
+    positions: &[[f64; D]],
+    t: f64,
+    v: &[f64],
+    fluid: &mut [f64],
+) -> Result<()> {
+    check_len("fluid velocities", fluid.len(), v.len())?;
+    match mode {
+        VelocityMode::Prescribed => {
+            let f = field.expect("checked at construction");
+            for (p, out) in positions.iter().zip(fluid.chunks_exact_mut(D)) {
+                out.copy_from_slice(&f(p, t));
+            }
+        }
+        VelocityMode::Evolved => fluid.copy_from_slice(v),
+    }
+    Ok(())
+}
+
 /// Whether two arrays hold the same bits (`==` would take -0.0 for 0.0).
-fn same_bits(a: &[f64], b: &[f64]) -> bool {
+pub(crate) fn same_bits(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
@@ -356,20 +380,12 @@ impl<const D: usize> Scheme<D> {
         self.release_held();
         check_len("positions", self.masses.len() * D, x.len())?;
         crate::error::check_finite("positions", x)?;
-        check_len("fluid velocities", self.fluid.len(), v.len())?;
-        match self.opts.velocity {
-            VelocityMode::Prescribed => {
-                let f = self.field.as_ref().expect("checked at construction");
-                let p = &mut self.stage_positions;
-                p.clear();
-                p.extend(x.chunks_exact(D).map(|c| std::array::from_fn(|k| c[k])));
-                self.domain.wrap_all(p)?;
-                for (p, out) in p.iter().zip(self.fluid.chunks_exact_mut(D)) {
-                    out.copy_from_slice(&f(p, t));
-                }
-            }
-            VelocityMode::Evolved => self.fluid.copy_from_slice(v),
-        }
+        let p = &mut self.stage_positions;
+        p.clear();
+        p.extend(x.chunks_exact(D).map(|c| std::array::from_fn(|k| c[k])));
+        self.domain.wrap_all(p)?;
+        let field = self.field.as_ref();
+        sample_fluid(self.opts.velocity, field, p, t, v, &mut self.fluid)?;
         self.xdot.copy_from_slice(&self.fluid);
         Ok(())
     }
@@ -390,21 +406,9 @@ impl<const D: usize> Scheme<D> {
         v: &[f64],
     ) -> Result<(Configuration<D>, Option<SolveStats>)> {
         let config = self.configuration_reusing(x)?;
-        check_len("fluid velocities", self.fluid.len(), v.len())?;
-        match self.opts.velocity {
-            VelocityMode::Prescribed => {
-                let f = self.field.as_ref().expect("checked at construction");
-                for (p, out) in config
-                    .particles()
-                    .positions()
-                    .iter()
-                    .zip(self.fluid.chunks_exact_mut(D))
-                {
-                    out.copy_from_slice(&f(p, t));
-                }
-            }
-            VelocityMode::Evolved => self.fluid.copy_from_slice(v),
-        }
+        let (mode, field) = (self.opts.velocity, self.field.as_ref());
+        let positions = config.particles().positions();
+        sample_fluid(mode, field, positions, t, v, &mut self.fluid)?;
         let stats = match self.solver.as_mut() {
             None => {
                 self.xdot.copy_from_slice(&self.fluid);

@@ -27,7 +27,7 @@ use crate::kernel::Kernel;
 use crate::operator::{self, Form, Strategy};
 use crate::par::Par;
 use crate::problems::shear_velocity;
-use crate::scheme::{SchemeKind, VelocityMode};
+use crate::scheme::{same_bits, SchemeKind, VelocityMode};
 
 /// [`run_shear`](crate::run::run_shear) over the processes of `comm`: the same options, the
 /// same result on every process (process 0 writes the outputs). Only the prescribed
@@ -259,11 +259,10 @@ impl<const D: usize> System for DistributedStepper<D> {
         self.own.x.copy_from_slice(x);
         // At the output time's state on every process (the first stage after an output),
         // its solve serves: what a second solve, warm started at the solution, would give.
-        let same = self.held.as_ref().is_some_and(|(th, xh, _)| {
-            th.to_bits() == t.to_bits()
-                && xh.len() == x.len()
-                && xh.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits())
-        });
+        let same = self
+            .held
+            .as_ref()
+            .is_some_and(|(th, xh, _)| th.to_bits() == t.to_bits() && same_bits(xh, x));
         let mut differs = [if same { 0.0 } else { 1.0 }];
         max_over_ranks(&*self.comm, &mut differs);
         match self.held.take() {
