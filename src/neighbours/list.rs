@@ -21,6 +21,7 @@ pub struct NeighbourList {
 /// The memory of a [`NeighbourList`] and of its build, kept between two builds.
 #[derive(Debug, Default)]
 pub(crate) struct ListBuffers {
+    /// The chunks of one wave.
     chunks: Vec<ChunkBuffers>,
     offsets: Vec<usize>,
     indices: Vec<u32>,
@@ -45,6 +46,11 @@ struct ChunkBuffers {
 /// many share it; fewer are queried and sorted row by row (a shared list is about three
 /// times a row's length, so sorting it pays only over several rows).
 const SHARED_MIN: usize = 3;
+
+/// Chunks of [`ROW_CHUNK`] rows built in parallel before their rows are appended to the
+/// lists: enough to keep the threads of a machine busy, few enough that their buffers stay a
+/// small fraction of the lists (32,768 rows; 14 MB in 3D with the Gaussian at h = spacing).
+const WAVE_CHUNKS: usize = 64;
 
 impl NeighbourList {
     /// Builds the lists of every particle through `search`, keeping the pairs for which
@@ -82,54 +88,51 @@ impl NeighbourList {
         let kappa = kernel.support_over_h();
         let radius = kappa * particles.h_max();
         let wide = crate::simd::wide();
-        // Fixed chunks of rows (the same for any thread count), each with its own buffers.
+        // Fixed chunks of rows (the same for any thread count), built in waves of
+        // `WAVE_CHUNKS` in parallel, each wave's rows then appended in row order: the build
+        // holds one wave's rows beside the lists, not a second copy of them.
         let chunks = n.div_ceil(ROW_CHUNK);
-        bufs.chunks.resize_with(chunks, ChunkBuffers::default);
-        let rows = |(c, buf): (usize, &mut ChunkBuffers)| {
-            let (lo, hi) = (c * ROW_CHUNK, ((c + 1) * ROW_CHUNK).min(n));
-            build_rows::<D>(wide, search, particles, domain, kappa, radius, lo, hi, buf)
-        };
-        let parts = &mut bufs.chunks[..chunks];
-        match par {
-            Par::Seq => parts.iter_mut().enumerate().for_each(rows),
-            Par::Rayon => parts.par_iter_mut().enumerate().for_each(rows),
-        }
-        let parts = &bufs.chunks[..chunks];
-        let total = parts.iter().map(|p| p.idx.len()).sum();
+        let wave = chunks.clamp(1, WAVE_CHUNKS);
+        bufs.chunks.resize_with(wave, ChunkBuffers::default);
         let mut offsets = std::mem::take(&mut bufs.offsets);
         offsets.clear();
         offsets.reserve(n + 1);
         offsets.push(0);
-        for p in parts {
-            for &(_, len) in &p.spans {
-                offsets.push(offsets.last().unwrap() + len);
-            }
-        }
-        // Joined in parallel (the page faults of a fresh array are shared by the threads),
-        // each chunk's rows put in row order as they are copied.
         let mut indices = std::mem::take(&mut bufs.indices);
-        indices.resize(total, 0);
-        let mut dst: Vec<(&mut [u32], &ChunkBuffers)> = Vec::with_capacity(chunks);
-        let mut rest = &mut indices[..];
-        for p in parts {
-            let (d, tail) = rest.split_at_mut(p.idx.len());
-            dst.push((d, p));
-            rest = tail;
-        }
-        let copy = |(d, p): (&mut [u32], &ChunkBuffers)| {
-            if p.in_order {
-                d.copy_from_slice(&p.idx);
-            } else {
-                let mut at = 0;
+        indices.clear();
+        for first in (0..chunks).step_by(wave) {
+            let here = wave.min(chunks - first);
+            let rows = |(k, buf): (usize, &mut ChunkBuffers)| {
+                let c = first + k;
+                let (lo, hi) = (c * ROW_CHUNK, ((c + 1) * ROW_CHUNK).min(n));
+                build_rows::<D>(wide, search, particles, domain, kappa, radius, lo, hi, buf)
+            };
+            let parts = &mut bufs.chunks[..here];
+            match par {
+                Par::Seq => parts.iter_mut().enumerate().for_each(rows),
+                Par::Rayon => parts.par_iter_mut().enumerate().for_each(rows),
+            }
+            let parts = &bufs.chunks[..here];
+            if first == 0 {
+                // Room for the rows of every wave, estimated from the first (exact when it
+                // is the only one; a later wave that needs more grows the array).
+                let built: usize = parts.iter().map(|p| p.idx.len()).sum();
+                let rows_built = (here * ROW_CHUNK).min(n);
+                indices.reserve((built as u128 * n as u128 / rows_built as u128) as usize);
+            }
+            for p in parts {
+                let mut last = *offsets.last().unwrap_or(&0);
                 for &(start, len) in &p.spans {
-                    d[at..at + len].copy_from_slice(&p.idx[start..start + len]);
-                    at += len;
+                    last += len;
+                    offsets.push(last);
+                    if !p.in_order {
+                        indices.extend_from_slice(&p.idx[start..start + len]);
+                    }
+                }
+                if p.in_order {
+                    indices.extend_from_slice(&p.idx);
                 }
             }
-        };
-        match par {
-            Par::Seq => dst.into_iter().for_each(copy),
-            Par::Rayon => dst.into_par_iter().for_each(copy),
         }
         NeighbourList {
             offsets: Arc::new(offsets),

@@ -26,6 +26,7 @@ mod hydro_runs;
 mod ic_clusters;
 mod ic_fill;
 mod ic_refactor;
+mod ic_shift_search;
 mod integrators;
 mod io;
 mod kernels;

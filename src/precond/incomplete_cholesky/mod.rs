@@ -3,7 +3,9 @@
 //! - [`options`]: the public settings, [`IcOrdering`], [`IcFill`], [`IcOptions`];
 //! - [`clusters`] and [`ordering`]: the strongly coupled rows and their clusters, and the
 //!   elimination orders built from them and the matrix graph;
-//! - [`symbolic`]: the factor's pattern in the elimination order, A's values placed on it;
+//! - [`symbolic`]: the factor's pattern in the elimination order;
+//! - [`place`]: A's values placed on a pattern (built, re-placed after a failed attempt in
+//!   place, or refactorised);
 //! - [`numeric`]: the factorisation on that pattern and the search for the diagonal shift;
 //! - [`refactor`]: a new matrix factorised on a kept pattern ([`PatternFit`],
 //!   [`RefactorBuffers`]);
@@ -16,6 +18,7 @@ mod clusters;
 mod numeric;
 mod options;
 mod ordering;
+mod place;
 mod refactor;
 mod rows;
 mod symbolic;
@@ -27,12 +30,14 @@ use sprs::CsMat;
 
 use self::numeric::Factoriser;
 use self::ordering::inverse;
+use self::place::Rows;
 use crate::error::{Error, Result};
 use crate::operator::CachedWeights;
 use crate::par::Par;
 
 pub use self::options::{IcFill, IcOptions, IcOrdering};
-pub use self::refactor::{PatternFit, RefactorBuffers};
+pub use self::place::PatternFit;
+pub use self::refactor::RefactorBuffers;
 
 /// Incomplete Cholesky with zero fill, L L^T ~ P A P^T on the pattern of the (permuted)
 /// lower triangle of A, for an [`IcOrdering`] P; by default ([`IncompleteCholesky::new`],
@@ -61,9 +66,11 @@ pub use self::refactor::{PatternFit, RefactorBuffers};
 /// partitioned order). The result does not depend on the hint as long as the assumption
 /// holds.
 ///
-/// The lower-triangle pattern is built once (with the permutation applied), and every
-/// attempt re-copies only the values; column indices are u32 (12 bytes an entry instead of
-/// 16). An application reads r through the permutation in its forward sweep (which gathers
+/// The lower-triangle pattern is built once (with the permutation applied) and A's values
+/// placed on it; the first attempt (no shift) factorises them in place, so that where no
+/// shift is needed the factorisation holds 12 bytes an entry (u32 column, f64 value), and
+/// only a failed first attempt places A's values again and allocates the two attempt
+/// buffers of the rest of the search (28 bytes an entry). An application reads r through the permutation in its forward sweep (which gathers
 /// along the rows of L) and writes z through the inverse after its backward sweep (which
 /// scatters them), into and out of a scratch buffer held inside (sized at the first call
 /// for a column count, then reused: no allocation). The sweeps run on one thread, except
@@ -166,7 +173,7 @@ impl IncompleteCholesky {
     /// Factorises `a` with the given options.
     pub fn with_options(a: &CsMat<f64>, options: &IcOptions) -> Result<Self> {
         let mut f = Factoriser::new(a, options)?;
-        let found = f.search(options.shift_hint)?;
+        let found = f.search(options.shift_hint, csr_rows(a))?;
         Ok(Self::from_factoriser(f, found))
     }
 
@@ -187,13 +194,12 @@ impl IncompleteCholesky {
             return Err(Error::invalid("IC shift", format!("{alpha}")));
         }
         let mut f = Factoriser::new(a, options)?;
-        f.attempt(alpha).map_err(|(i, d)| {
+        f.attempt_in_place(alpha, csr_rows(a)).map_err(|(i, d)| {
             Error::Factorisation(format!(
                 "{} with shift {alpha}: pivot {i} is {d}",
                 f.fill.label()
             ))
         })?;
-        std::mem::swap(&mut f.work, &mut f.best);
         Ok(Self::from_factoriser(f, alpha))
     }
 
@@ -264,5 +270,14 @@ impl IncompleteCholesky {
             attempts: f.attempts,
             scratch: Mutex::new(f.apply_scratch),
         }
+    }
+}
+
+/// The rows of a symmetric sprs matrix (CSR, or CSC read as its transpose).
+fn csr_rows(a: &CsMat<f64>) -> Rows<'_, usize> {
+    Rows {
+        ip: a.indptr().into_raw_storage(),
+        ind: a.indices(),
+        val: a.data(),
     }
 }

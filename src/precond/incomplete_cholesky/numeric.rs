@@ -7,6 +7,7 @@ use std::ops::Range;
 use sprs::CsMat;
 
 use super::options::{IcFill, IcOptions};
+use super::place::{place, Layout, Rows};
 use super::rows::{for_each_part, Ix};
 use super::symbolic::Symbolic;
 use crate::error::{Error, Result};
@@ -44,14 +45,19 @@ fn grid_index(alpha: f64) -> usize {
 }
 
 /// The permuted lower-triangle pattern with the values of A, and the buffers of the attempts.
+///
+/// The first attempt of a search without a hint (no shift) factorises `base` in place, so
+/// that where no shift is needed the factorisation holds one value buffer, not three; only
+/// when it fails are A's values placed on the pattern again and the attempt buffers
+/// allocated.
 pub(super) struct Factoriser {
     pub(super) offsets: Vec<usize>,
     pub(super) cols: Vec<u32>,
     /// A's values in the pattern (zero at the fill), read by every attempt.
     pub(super) base: Vec<f64>,
-    /// The current attempt's factor, written row by row from `base`.
+    /// The current attempt's factor, written row by row from `base` (empty until needed).
     pub(super) work: Vec<f64>,
-    /// The values of the smallest shift that worked so far.
+    /// The values of the smallest shift that worked so far (empty until one has).
     pub(super) best: Vec<f64>,
     /// The current row scattered (zero elsewhere).
     pub(super) w: Vec<f64>,
@@ -95,28 +101,31 @@ impl Factoriser {
             cols,
             base,
             perm,
+            inv,
             split,
             mid,
         } = Symbolic::new(n, ip, ind, val, options)?;
-        let len = cols.len();
-        Ok(Factoriser::on_pattern(
+        let mut f = Factoriser::on_pattern(
             offsets,
             cols,
             base,
-            vec![0.0; len],
-            vec![0.0; len],
+            Vec::new(),
+            Vec::new(),
             perm,
             split,
             mid,
             options.par,
             options.fill,
             (Vec::new(), Vec::new()),
-        ))
+        );
+        f.inv = inv;
+        Ok(f)
     }
 
     /// A factoriser of the values `base` on a built pattern, writing its attempts into
-    /// `work` and keeping the best in `best` (both the pattern's length; their old contents
-    /// are overwritten), its scatter rows `rows` (w, wp: any contents, resized and zeroed).
+    /// `work` and keeping the best in `best` (each the pattern's length or empty, resized
+    /// when an attempt needs it; their old contents are overwritten), its scatter rows
+    /// `rows` (w, wp: any contents, resized and zeroed).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn on_pattern(
         offsets: Vec<usize>,
@@ -132,7 +141,7 @@ impl Factoriser {
         (mut w, mut wp): (Vec<f64>, Vec<f64>),
     ) -> Self {
         let n = offsets.len() - 1;
-        debug_assert!(base.len() == cols.len() && best.len() == cols.len());
+        debug_assert!(base.len() == cols.len());
         let (a, b) = (split[0], split[split.len() - 1]);
         w.clear();
         w.resize(n, 0.0);
@@ -161,6 +170,10 @@ impl Factoriser {
     /// its pivot.
     pub(super) fn attempt(&mut self, alpha: f64) -> std::result::Result<(), (usize, f64)> {
         self.attempts += 1;
+        let len = self.cols.len();
+        if self.work.len() != len {
+            self.work.resize(len, 0.0);
+        }
         let pat = Pattern {
             offsets: &self.offsets,
             cols: &self.cols,
@@ -169,15 +182,66 @@ impl Factoriser {
         };
         let r = factor(
             &pat,
-            &self.base,
+            Some(&self.base),
             &mut self.work,
             &mut self.w,
             &mut self.wp,
             alpha,
             self.par,
         );
+        self.after(r)
+    }
+
+    /// One factorisation of the shifted matrix in place of A's values in `base`; on success
+    /// the factor is in `best` (and `base` holds the old `best`'s buffer), on failure A's
+    /// values `a` are placed on the pattern again and the failing row and its pivot
+    /// returned. The same bits as [`Factoriser::attempt`]: every row of A is read before the
+    /// row of the factor that takes its place is written.
+    pub(super) fn attempt_in_place<I: Ix>(
+        &mut self,
+        alpha: f64,
+        a: Rows<I>,
+    ) -> std::result::Result<(), (usize, f64)> {
+        self.attempts += 1;
+        let pat = Pattern {
+            offsets: &self.offsets,
+            cols: &self.cols,
+            mid: &self.mid,
+            split: &self.split,
+        };
+        let r = factor(
+            &pat,
+            None,
+            &mut self.base,
+            &mut self.w,
+            &mut self.wp,
+            alpha,
+            self.par,
+        );
+        if r.is_ok() {
+            std::mem::swap(&mut self.base, &mut self.best);
+        } else {
+            if let (Some(p), true) = (self.perm.as_deref(), self.inv.is_empty()) {
+                self.inv = super::ordering::inverse(p);
+            }
+            let layout = Layout {
+                offsets: &self.offsets,
+                cols: &self.cols,
+                perm: self.perm.as_deref(),
+                inv: self.perm.as_ref().map(|_| &self.inv[..]),
+                par: self.par,
+            };
+            place(&layout, a, Some(&mut self.base));
+        }
+        self.after(r)
+    }
+
+    /// After an attempt: a failed one's rows leave their scatter entries set.
+    fn after(
+        &mut self,
+        r: std::result::Result<(), (usize, f64)>,
+    ) -> std::result::Result<(), (usize, f64)> {
         if r.is_err() {
-            // The failed rows leave their scatter entries set.
             self.w.fill(0.0);
             self.wp.fill(0.0);
         }
@@ -193,14 +257,15 @@ impl Factoriser {
     }
 
     /// The smallest grid point that works (its values in `best`), bisecting between a failing
-    /// and a working point after galloping from the hint.
-    pub(super) fn search(&mut self, hint: Option<f64>) -> Result<f64> {
+    /// and a working point after galloping from the hint. `a` holds A's rows, placed on the
+    /// pattern again if the first attempt, in place, fails.
+    pub(super) fn search<I: Ix>(&mut self, hint: Option<f64>, a: Rows<I>) -> Result<f64> {
         let top = GRID - 1;
         let (mut lo, mut hi); // lo fails (or is "below 0"), hi works.
         let start = match hint {
             Some(h) if h > 0.0 && h.is_finite() => grid_index(h),
             _ => {
-                if self.works(0) {
+                if self.attempt_in_place(0.0, a).is_ok() {
                     return Ok(0.0);
                 }
                 START
@@ -270,10 +335,11 @@ pub(super) struct Pattern<'a> {
 /// strong separator's columns and one for each of its rows), then the rest. The same
 /// operations on each row as [`factor_rows`] on all rows in order. On failure: the row (of
 /// the first failing group or part) and its pivot. Each row is read from `src` as it is
-/// factorised, so a shift search needs no copy of the matrix before each attempt.
+/// factorised, so a shift search needs no copy of the matrix before each attempt; with
+/// `src` `None`, from `vals` itself, the factor taking A's place.
 fn factor(
     pat: &Pattern,
-    src: &[f64],
+    src: Option<&[f64]>,
     vals: &mut [f64],
     w: &mut [f64],
     wp: &mut [f64],
@@ -299,7 +365,8 @@ fn factor(
     factor_rows(offsets, cols, src, vals, w, b..n, alpha)
 }
 
-/// [`factor_rows`] for the rows of one part: `src` holds the matrix (all rows), `done` the
+/// [`factor_rows`] for the rows of one part: `src` holds the matrix (all rows; `None`: the
+/// part's rows of A are in `vals`), `done` the
 /// strong separator's factor entries, `vals` the part's; the scatter row `w` holds the
 /// strong separator's columns, then the part's rows. A row of the part has the strong
 /// separator's columns first, then its own part's, and a row of the strong separator only
@@ -307,7 +374,7 @@ fn factor(
 /// as [`factor_rows`]'s one.
 fn factor_part(
     pat: &Pattern,
-    src: &[f64],
+    src: Option<&[f64]>,
     done: &[f64],
     vals: &mut [f64],
     w: &mut [f64],
@@ -324,13 +391,18 @@ fn factor_part(
         let (mine, row) = vals.split_at_mut(lo - base);
         let row = &mut row[..hi + 1 - lo];
         let m = hi - lo;
-        for (&c, &v) in cols[lo..mid].iter().zip(&src[lo..mid]) {
+        let a_row: &[f64] = match src {
+            Some(src) => &src[lo..hi + 1],
+            None => &*row,
+        };
+        for (&c, &v) in cols[lo..mid].iter().zip(&a_row[..mid - lo]) {
             w[c as usize] = v;
         }
-        for (&c, &v) in cols[mid..hi].iter().zip(&src[mid..hi]) {
+        for (&c, &v) in cols[mid..hi].iter().zip(&a_row[mid - lo..m]) {
             w[own.wrapping_add(c as usize)] = v;
         }
-        row[m] = src[hi];
+        let d = a_row[m];
+        row[m] = d;
         for q in lo..hi {
             let j = cols[q] as usize;
             let (jlo, jhi) = (offsets[j], offsets[j + 1] - 1);
@@ -380,7 +452,8 @@ fn pivot(diag: &mut f64, alpha: f64, sq: f64, i: usize) -> std::result::Result<(
 }
 
 /// Up-looking IC(0) of `rows` into `vals`: row i of L from row i of the lower triangle (in
-/// `src`, same pattern) and the rows of L before it. L_ij = (a_ij - sum_{k<j} L_ik L_jk) /
+/// `src`, same pattern; `None`: in `vals`, each row read whole before it is overwritten)
+/// and the rows of L before it. L_ij = (a_ij - sum_{k<j} L_ik L_jk) /
 /// L_jj over the common pattern, the sum in increasing k; L_ii = sqrt(a_ii (1 + alpha) -
 /// sum_k L_ik^2). Row i is scattered into the dense `w` (all zero on entry and on a
 /// successful return), so the sums run over row j without tests: the columns of row j
@@ -389,7 +462,7 @@ fn pivot(diag: &mut f64, alpha: f64, sq: f64, i: usize) -> std::result::Result<(
 fn factor_rows(
     offsets: &[usize],
     cols: &[u32],
-    src: &[f64],
+    src: Option<&[f64]>,
     vals: &mut [f64],
     w: &mut [f64],
     rows: Range<usize>,
@@ -400,10 +473,15 @@ fn factor_rows(
         let (done, row) = vals.split_at_mut(lo);
         let row = &mut row[..hi - lo];
         let (row_cols, m) = (&cols[lo..hi - 1], hi - lo - 1);
-        for (&c, &v) in row_cols.iter().zip(&src[lo..hi - 1]) {
+        let a_row: &[f64] = match src {
+            Some(src) => &src[lo..hi],
+            None => &*row,
+        };
+        for (&c, &v) in row_cols.iter().zip(&a_row[..m]) {
             w[c as usize] = v;
         }
-        row[m] = src[hi - 1];
+        let d = a_row[m];
+        row[m] = d;
         for q in 0..m {
             let j = row_cols[q] as usize;
             let (jlo, jhi) = (offsets[j], offsets[j + 1] - 1);

@@ -1,19 +1,20 @@
 //! The symbolic part of a factorisation: the elimination order, the clusters, the factor's
 //! pattern (A's permuted lower triangle, the clusters' unions, the level-1 fill) with A's
-//! values placed on it, and where the parts' own columns start. Built once; the shift
-//! search's attempts and a refactorisation reuse it.
+//! values placed on it ([`place`]), and where the parts' own columns start. Built once; the
+//! shift search's attempts and a refactorisation reuse it.
 
 use rayon::prelude::*;
 
 use super::clusters::{diagonal_of, strong_rows, Clusters};
 use super::options::{check_threshold, IcFill, IcOptions, IcOrdering};
 use super::ordering::{inverse, partitioned, rcm, strong_first};
+use super::place::{place, Layout, Rows};
 use super::rows::{join_blocks, map_rows, pattern_block, Ix};
 use crate::error::{Error, Result};
-use crate::par::{concat, Par};
+use crate::par::Par;
 
-/// A pattern task's scratch: the stamps, the dense row of A's values, the row's columns.
-type Scratch = (Vec<u32>, Vec<f64>, Vec<u32>);
+/// A pattern task's scratch: the stamps, the row's columns.
+type Scratch = (Vec<u32>, Vec<u32>);
 
 /// The permuted lower-triangle pattern of the factor, A's values on it, the order and its
 /// parts.
@@ -25,6 +26,8 @@ pub(super) struct Symbolic {
     pub(super) base: Vec<f64>,
     /// New index -> old index; `None` for the natural order.
     pub(super) perm: Option<Vec<usize>>,
+    /// Old index -> new index (empty for the natural order).
+    pub(super) inv: Vec<usize>,
     /// The parts' boundaries (see [`IncompleteCholesky::parts`](super::IncompleteCholesky::parts)).
     pub(super) split: Vec<usize>,
     /// See [`Pattern::mid`](super::numeric::Pattern::mid).
@@ -101,28 +104,22 @@ impl Symbolic {
                 split[split.partition_point(|&e| e <= i) - 1]
             }
         };
-        // Per task: `stamp[j] == i` marks column j as taken by row i; `dense[j]` holds A's
-        // value in row i's column j while row i is built (zero elsewhere and after it), so
-        // that only the column indices are sorted.
+        // Per task: `stamp[j] == i` marks column j as taken by row i.
         let size = pattern_block(n);
-        let pattern = |(stamp, dense, row): &mut Scratch, b: usize| {
+        let pattern = |(stamp, row): &mut Scratch, b: usize| {
             let rows = b * size..n.min((b + 1) * size);
             let mut ends = Vec::with_capacity(rows.len());
             // Room for A's lower triangle and as much fill again (no regrowth at ic1).
             let room = rows.len() * (ip[n] - ip[0]).div_ceil(n.max(1));
-            let (mut cols, mut base) = (Vec::with_capacity(room), Vec::with_capacity(room));
+            let mut cols = Vec::with_capacity(room);
             for i in rows {
                 let old = perm.as_ref().map_or(i, |p| p[i]);
                 let (lo, hi) = (ip[old] - ip[0], ip[old + 1] - ip[0]);
-                let mut d = 0.0;
                 row.clear();
                 for q in lo..hi {
                     let j = renumber(ind[q].ix());
                     if j < i {
                         row.push(j as u32);
-                        dense[j] = val[q];
-                    } else if j == i {
-                        d = val[q];
                     }
                 }
                 if adj.is_some() || clusters.is_some() {
@@ -176,12 +173,10 @@ impl Symbolic {
                 }
                 row.sort_unstable();
                 cols.extend_from_slice(row);
-                base.extend(row.iter().map(|&j| std::mem::take(&mut dense[j as usize])));
                 cols.push(i as u32);
-                base.push(d);
                 ends.push(cols.len());
             }
-            (ends, cols, base)
+            (ends, cols)
         };
         let init = || -> Scratch {
             let stamp = if adj.is_some() || clusters.is_some() {
@@ -189,7 +184,7 @@ impl Symbolic {
             } else {
                 Vec::new()
             };
-            (stamp, vec![0.0; n], Vec::new())
+            (stamp, Vec::new())
         };
         // Blocks of rows, in parallel, then joined in order (a block's rows do not depend on
         // the scratch it was built with).
@@ -204,15 +199,19 @@ impl Symbolic {
                 .map_init(init, pattern)
                 .collect(),
         };
-        let (blocks, values): (Vec<_>, Vec<_>) = blocks
-            .into_iter()
-            .map(|(ends, c, v)| ((ends, c), v))
-            .unzip();
         let (offsets, cols) = join_blocks(par, &blocks);
         drop(blocks);
-        let len = cols.len();
-        let base = concat(par, values.iter().map(|v| &v[..]), len);
-        drop(values);
+        // A's values written once, into the one buffer the factorisation then works in.
+        let inv = inv.unwrap_or_default();
+        let mut base = vec![0.0; cols.len()];
+        let layout = Layout {
+            offsets: &offsets,
+            cols: &cols,
+            perm: perm.as_deref(),
+            inv: perm.as_ref().map(|_| &inv[..]),
+            par,
+        };
+        place(&layout, Rows { ip, ind, val }, Some(&mut base));
         let (a, b) = (split[0], split[split.len() - 1]);
         let mid = (a..b)
             .map(|i| {
@@ -225,6 +224,7 @@ impl Symbolic {
             cols,
             base,
             perm,
+            inv,
             split,
             mid,
         })

@@ -38,8 +38,10 @@ impl MemoryRow {
 /// - `sprs-spmv`: 8 per offset, 16 per nnz;
 /// - step peak: everything alive at once during the preconditioner build: the configuration
 ///   (particles, lists), the weights, the factor `pc` (named, with `factor_nnz` stored
-///   entries: 8 per offset, 12 per entry, the same again for the values of a failed shift
-///   attempt, 8 per row of scatter), the CG workspace as the step's solve left it
+///   entries: 8 per offset, 12 per entry (u32 column, f64 value), 16 per row for the order
+///   and its inverse, 8 per row of scatter; with `in_place` the shift search's first attempt,
+///   in place of A's values, was the factor, else 16 more per entry: A's values on the
+///   pattern and a second attempt buffer), the CG workspace as the step's solve left it
 ///   (`workspace_bytes`: 4 blocks of N by the columns with b != 0, and b and x packed on
 ///   those; one column of the shear field's D) and the vectors v, x, b, weights. The weights
 ///   add only their values (8 per nnz) to the lists (they share their offsets and indices),
@@ -50,6 +52,7 @@ pub fn memory_rows(
     weights_bytes: usize,
     pc: PrecondKind,
     factor_nnz: usize,
+    in_place: bool,
     workspace_bytes: usize,
 ) -> Vec<MemoryRow> {
     let (n, d) = (case.n, case.dim);
@@ -57,7 +60,8 @@ pub fn memory_rows(
     let tree = n * (8 * d + 4);
     let lists = 8 * (n + 1) + 4 * nnz;
     let sprs = 8 * (n + 1) + 16 * nnz;
-    let factor = 8 * (n + 1) + 20 * factor_nnz + 8 * n;
+    let attempts = if in_place { 0 } else { 16 * factor_nnz };
+    let factor = 8 * (n + 1) + 12 * factor_nnz + attempts + 24 * n;
     let workspace = workspace_bytes;
     let vectors = 3 * n * d * 8 + 8 * n;
     let step = format!("whole step (peak, {pc})");

@@ -140,6 +140,8 @@ fn run_case<const D: usize>(
                         s.memory_bytes(),
                         prep.kept_kind(),
                         prep.kept.factor_nnz(),
+                        // The measured step's search starts from this factor's shift.
+                        prep.kept.shift() == 0.0,
                         ws.memory_bytes(),
                     ));
                     memory_done = true;
