@@ -169,27 +169,11 @@ impl Factoriser {
     /// One factorisation of the shifted matrix into `work`; on failure the failing row and
     /// its pivot.
     pub(super) fn attempt(&mut self, alpha: f64) -> std::result::Result<(), (usize, f64)> {
-        self.attempts += 1;
         let len = self.cols.len();
         if self.work.len() != len {
             self.work.resize(len, 0.0);
         }
-        let pat = Pattern {
-            offsets: &self.offsets,
-            cols: &self.cols,
-            mid: &self.mid,
-            split: &self.split,
-        };
-        let r = factor(
-            &pat,
-            Some(&self.base),
-            &mut self.work,
-            &mut self.w,
-            &mut self.wp,
-            alpha,
-            self.par,
-        );
-        self.after(r)
+        self.factorise(alpha, false)
     }
 
     /// One factorisation of the shifted matrix in place of A's values in `base`; on success
@@ -202,22 +186,7 @@ impl Factoriser {
         alpha: f64,
         a: Rows<I>,
     ) -> std::result::Result<(), (usize, f64)> {
-        self.attempts += 1;
-        let pat = Pattern {
-            offsets: &self.offsets,
-            cols: &self.cols,
-            mid: &self.mid,
-            split: &self.split,
-        };
-        let r = factor(
-            &pat,
-            None,
-            &mut self.base,
-            &mut self.w,
-            &mut self.wp,
-            alpha,
-            self.par,
-        );
+        let r = self.factorise(alpha, true);
         if r.is_ok() {
             std::mem::swap(&mut self.base, &mut self.best);
         } else {
@@ -233,20 +202,32 @@ impl Factoriser {
             };
             place(&layout, a, Some(&mut self.base));
         }
-        self.after(r)
+        r
     }
 
-    /// After an attempt: a failed one's rows leave their scatter entries set.
-    fn after(
-        &mut self,
-        r: std::result::Result<(), (usize, f64)>,
-    ) -> std::result::Result<(), (usize, f64)> {
+    /// [`factor`] of `base` into `work`, or into `base` itself (`in_place`); a failed
+    /// attempt's rows leave their scatter entries set, which are cleared.
+    fn factorise(&mut self, alpha: f64, in_place: bool) -> std::result::Result<(), (usize, f64)> {
+        self.attempts += 1;
+        let pat = Pattern {
+            offsets: &self.offsets,
+            cols: &self.cols,
+            mid: &self.mid,
+            split: &self.split,
+        };
+        let (src, vals) = if in_place {
+            (None, &mut self.base)
+        } else {
+            (Some(&self.base[..]), &mut self.work)
+        };
+        let r = factor(&pat, src, vals, &mut self.w, &mut self.wp, alpha, self.par);
         if r.is_err() {
             self.w.fill(0.0);
             self.wp.fill(0.0);
         }
         r
     }
+
     /// Tries grid point `m`; on success keeps its values as the best so far.
     fn works(&mut self, m: usize) -> bool {
         let ok = self.attempt(grid_shift(m)).is_ok();

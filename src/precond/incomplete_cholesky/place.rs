@@ -14,7 +14,8 @@ thread_local! {
     static PLACE_SLOTS: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-/// How a new matrix fitted a kept pattern ([`IncompleteCholesky::refactor_from_weights`]).
+/// How a new matrix fitted a kept pattern
+/// ([`IncompleteCholesky::refactor_from_weights`](super::IncompleteCholesky::refactor_from_weights)).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PatternFit {
     /// Entries of the new matrix's strict lower triangle.

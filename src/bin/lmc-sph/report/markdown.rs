@@ -381,8 +381,12 @@ impl Report {
              alone (all an application reads); sprs = CSR with usize indices; whole step = \
              everything alive at once while the step's preconditioner is built (configuration \
              without the kd-tree, weights, \
-             the factor and its scratch, CG workspace as the solve left it (the columns with \
-             b ≠ 0 only), vectors; the factor reads the weights in place, no sprs copy).\n"
+             the factor (12 B an entry when the shift search's first attempt, in place of A's \
+             values, is the factor; 28 when a shift is searched) with its order and scratch, \
+             CG workspace as the solve left it (the columns with \
+             b ≠ 0 only), vectors; the factor reads the weights in place, no sprs copy). \
+             `examples/step_memory.rs` measures the same step's live heap and peak resident \
+             set.\n"
         );
         let _ = writeln!(s, "| case | what | bytes/particle | total MiB |");
         let _ = writeln!(s, "|---|---|---:|---:|");
