@@ -70,10 +70,11 @@ pub use self::refactor::RefactorBuffers;
 /// placed on it; the first attempt (no shift) factorises them in place, so that where no
 /// shift is needed the factorisation holds 12 bytes an entry (u32 column, f64 value), and
 /// only a failed first attempt places A's values again and allocates the two attempt
-/// buffers of the rest of the search (28 bytes an entry). An application reads r through the permutation in its forward sweep (which gathers
-/// along the rows of L) and writes z through the inverse after its backward sweep (which
-/// scatters them), into and out of a scratch buffer held inside (sized at the first call
-/// for a column count, then reused: no allocation). The sweeps run on one thread, except
+/// buffers of the rest of the search (28 bytes an entry). An application reads r through
+/// the permutation in its forward sweep (which gathers along the rows of L) and writes z
+/// through the inverse after its backward sweep (which scatters them), into and out of a
+/// scratch buffer held inside (sized at the first call for a column count, then reused: no
+/// allocation). The sweeps run on one thread, except
 /// for [`IcOrdering::Partitioned`], whose parts run in parallel (times in docs/solvers.md
 /// §5).
 ///
@@ -173,7 +174,7 @@ impl IncompleteCholesky {
     /// Factorises `a` with the given options.
     pub fn with_options(a: &CsMat<f64>, options: &IcOptions) -> Result<Self> {
         let mut f = Factoriser::new(a, options)?;
-        let found = f.search(options.shift_hint, csr_rows(a))?;
+        let found = f.search(options.shift_hint, Rows::of_csr(a))?;
         Ok(Self::from_factoriser(f, found))
     }
 
@@ -194,12 +195,13 @@ impl IncompleteCholesky {
             return Err(Error::invalid("IC shift", format!("{alpha}")));
         }
         let mut f = Factoriser::new(a, options)?;
-        f.attempt_in_place(alpha, csr_rows(a)).map_err(|(i, d)| {
-            Error::Factorisation(format!(
-                "{} with shift {alpha}: pivot {i} is {d}",
-                f.fill.label()
-            ))
-        })?;
+        f.attempt_in_place(alpha, Rows::of_csr(a))
+            .map_err(|(i, d)| {
+                Error::Factorisation(format!(
+                    "{} with shift {alpha}: pivot {i} is {d}",
+                    f.fill.label()
+                ))
+            })?;
         Ok(Self::from_factoriser(f, alpha))
     }
 
@@ -270,14 +272,5 @@ impl IncompleteCholesky {
             attempts: f.attempts,
             scratch: Mutex::new(f.apply_scratch),
         }
-    }
-}
-
-/// The rows of a symmetric sprs matrix (CSR, or CSC read as its transpose).
-fn csr_rows(a: &CsMat<f64>) -> Rows<'_, usize> {
-    Rows {
-        ip: a.indptr().into_raw_storage(),
-        ind: a.indices(),
-        val: a.data(),
     }
 }

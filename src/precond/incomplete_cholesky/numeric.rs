@@ -82,20 +82,12 @@ impl Factoriser {
         if a.cols() != a.rows() {
             return Err(Error::invalid("matrix", "must be square"));
         }
-        // A symmetric matrix is its own transpose: a CSC matrix's outer slices are its rows.
-        let ip = a.indptr();
-        Self::from_rows(a.rows(), ip.raw_storage(), a.indices(), a.data(), options)
+        Self::from_rows(Rows::of_csr(a), options)
     }
 
-    /// From the rows of a symmetric matrix (see [`Symbolic::new`]): the symbolic part, then
-    /// attempt buffers of the pattern's length.
-    pub(super) fn from_rows<I: Ix>(
-        n: usize,
-        ip: &[usize],
-        ind: &[I],
-        val: &[f64],
-        options: &IcOptions,
-    ) -> Result<Self> {
+    /// From the rows of a symmetric matrix: the symbolic part, A's values placed on its
+    /// pattern; the attempt buffers stay empty until a search needs them.
+    pub(super) fn from_rows<I: Ix>(a: Rows<I>, options: &IcOptions) -> Result<Self> {
         let Symbolic {
             offsets,
             cols,
@@ -104,7 +96,7 @@ impl Factoriser {
             inv,
             split,
             mid,
-        } = Symbolic::new(n, ip, ind, val, options)?;
+        } = Symbolic::new(a, options)?;
         let mut f = Factoriser::on_pattern(
             offsets,
             cols,
@@ -193,13 +185,8 @@ impl Factoriser {
             if let (Some(p), true) = (self.perm.as_deref(), self.inv.is_empty()) {
                 self.inv = super::ordering::inverse(p);
             }
-            let layout = Layout {
-                offsets: &self.offsets,
-                cols: &self.cols,
-                perm: self.perm.as_deref(),
-                inv: self.perm.as_ref().map(|_| &self.inv[..]),
-                par: self.par,
-            };
+            let perm = self.perm.as_deref();
+            let layout = Layout::new(&self.offsets, &self.cols, perm, &self.inv, self.par);
             place(&layout, a, Some(&mut self.base));
         }
         r

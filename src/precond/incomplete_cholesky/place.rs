@@ -5,8 +5,10 @@
 //! refactorisation places a new matrix on a kept pattern.
 
 use rayon::prelude::*;
+use sprs::CsMat;
 
 use super::rows::{pattern_block, Ix};
+use crate::operator::CachedWeights;
 use crate::par::Par;
 
 thread_local! {
@@ -44,6 +46,36 @@ pub(super) struct Rows<'a, I> {
     pub(super) val: &'a [f64],
 }
 
+impl<'a> Rows<'a, usize> {
+    /// The rows of a symmetric sprs matrix (CSR, or CSC read as its transpose: a symmetric
+    /// matrix's outer slices are its rows).
+    pub(super) fn of_csr(a: &'a CsMat<f64>) -> Self {
+        Rows {
+            ip: a.indptr().into_raw_storage(),
+            ind: a.indices(),
+            val: a.data(),
+        }
+    }
+}
+
+impl<'a> Rows<'a, u32> {
+    /// The rows of the stored weights, read in place.
+    pub(super) fn of_weights(w: &'a CachedWeights) -> Self {
+        Rows {
+            ip: w.offsets(),
+            ind: w.indices(),
+            val: w.values(),
+        }
+    }
+}
+
+impl<I> Rows<'_, I> {
+    /// The number of rows.
+    pub(super) fn n(&self) -> usize {
+        self.ip.len() - 1
+    }
+}
+
 /// A factor's pattern as [`place`] reads it.
 pub(super) struct Layout<'a> {
     /// The pattern's rows, the diagonal last in each.
@@ -54,6 +86,26 @@ pub(super) struct Layout<'a> {
     /// Row of A -> new index (with `perm`).
     pub(super) inv: Option<&'a [usize]>,
     pub(super) par: Par,
+}
+
+impl<'a> Layout<'a> {
+    /// The layout of a pattern in the order `perm` whose inverse is `inv` (read only with
+    /// `perm`: empty, or anything, for the natural order).
+    pub(super) fn new(
+        offsets: &'a [usize],
+        cols: &'a [u32],
+        perm: Option<&'a [usize]>,
+        inv: &'a [usize],
+        par: Par,
+    ) -> Self {
+        Layout {
+            offsets,
+            cols,
+            perm,
+            inv: perm.map(|_| inv),
+            par,
+        }
+    }
 }
 
 /// Places A's values on the pattern into `out` (the pattern's length; `None`: only count),

@@ -52,13 +52,8 @@ impl IncompleteCholesky {
         bufs: Option<&mut RefactorBuffers>,
     ) -> Result<Self> {
         check_symmetric(w)?;
-        let ip = w.offsets();
-        let a = Rows {
-            ip,
-            ind: w.indices(),
-            val: w.values(),
-        };
-        let mut f = Factoriser::from_rows(ip.len() - 1, ip, a.ind, a.val, options)?;
+        let a = Rows::of_weights(w);
+        let mut f = Factoriser::from_rows(a, options)?;
         let found = f.search(options.shift_hint, a)?;
         if let Some(bufs) = bufs {
             bufs.take_from(&mut f);
@@ -93,7 +88,7 @@ impl IncompleteCholesky {
         bufs: &mut RefactorBuffers,
     ) -> Result<(Self, PatternFit)> {
         check_symmetric(w)?;
-        self.refactor_rows(w.offsets(), w.indices(), w.values(), bufs)
+        self.refactor_rows(Rows::of_weights(w), bufs)
     }
 
     /// As [`IncompleteCholesky::refactor_from_weights`] for a symmetric sprs matrix (CSR or CSC).
@@ -102,18 +97,15 @@ impl IncompleteCholesky {
             return Err(Error::invalid("matrix", "must be square"));
         }
         let bufs = &mut RefactorBuffers::default();
-        self.refactor_rows(a.indptr().raw_storage(), a.indices(), a.data(), bufs)
+        self.refactor_rows(Rows::of_csr(a), bufs)
     }
 
     fn refactor_rows<I: Ix>(
         mut self,
-        ip: &[usize],
-        ind: &[I],
-        val: &[f64],
+        a: Rows<I>,
         bufs: &mut RefactorBuffers,
     ) -> Result<(Self, PatternFit)> {
-        self.check_rows(ip)?;
-        let a = Rows { ip, ind, val };
+        self.check_rows(a.ip)?;
         // The new matrix's values take the old factor's place (every entry is written by
         // `place`: A's value, or zero where A has none); the spare buffers of an earlier
         // search, if any, serve the attempts that need them.
@@ -151,12 +143,7 @@ impl IncompleteCholesky {
     /// whether to refactor or to build anew.
     pub fn fit_of_weights(&self, w: &CachedWeights) -> Result<PatternFit> {
         self.check_rows(w.offsets())?;
-        let a = Rows {
-            ip: w.offsets(),
-            ind: w.indices(),
-            val: w.values(),
-        };
-        Ok(place(&self.layout(), a, None))
+        Ok(place(&self.layout(), Rows::of_weights(w), None))
     }
 
     fn check_rows(&self, ip: &[usize]) -> Result<()> {
@@ -174,13 +161,13 @@ impl IncompleteCholesky {
 
     /// This factor's pattern and order, as [`place`] reads them.
     fn layout(&self) -> Layout<'_> {
-        Layout {
-            offsets: &self.offsets,
-            cols: &self.cols,
-            perm: self.perm.as_deref(),
-            inv: (!self.inv.is_empty()).then_some(&self.inv[..]),
-            par: self.par,
-        }
+        Layout::new(
+            &self.offsets,
+            &self.cols,
+            self.perm.as_deref(),
+            &self.inv,
+            self.par,
+        )
     }
 }
 

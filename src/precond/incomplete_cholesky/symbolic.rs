@@ -35,15 +35,10 @@ pub(super) struct Symbolic {
 }
 
 impl Symbolic {
-    /// From the rows of a symmetric matrix: offsets `ip` (n + 1, possibly not starting at
-    /// zero), column indices `ind` and values `val`.
-    pub(super) fn new<I: Ix>(
-        n: usize,
-        ip: &[usize],
-        ind: &[I],
-        val: &[f64],
-        options: &IcOptions,
-    ) -> Result<Self> {
+    /// From the rows `a` of a symmetric matrix.
+    pub(super) fn new<I: Ix>(a: Rows<I>, options: &IcOptions) -> Result<Self> {
+        let Rows { ip, ind, val } = a;
+        let n = a.n();
         let IcOptions {
             ordering,
             fill,
@@ -204,14 +199,8 @@ impl Symbolic {
         // A's values written once, into the one buffer the factorisation then works in.
         let inv = inv.unwrap_or_default();
         let mut base = vec![0.0; cols.len()];
-        let layout = Layout {
-            offsets: &offsets,
-            cols: &cols,
-            perm: perm.as_deref(),
-            inv: perm.as_ref().map(|_| &inv[..]),
-            par,
-        };
-        place(&layout, Rows { ip, ind, val }, Some(&mut base));
+        let layout = Layout::new(&offsets, &cols, perm.as_deref(), &inv, par);
+        place(&layout, a, Some(&mut base));
         let (a, b) = (split[0], split[split.len() - 1]);
         let mid = (a..b)
             .map(|i| {
