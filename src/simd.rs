@@ -9,6 +9,9 @@
 //!
 //! Set the environment variable `LMC_SPH_PORTABLE=1` to force the baseline loops (to measure
 //! what the wide ones buy).
+//!
+//! The software prefetch of the CSR streams ([`prefetch_pays`]) is chosen here too, by CPU,
+//! and `LMC_SPH_PREFETCH=0` or `1` overrides it; it changes no result, only the time.
 
 use std::sync::OnceLock;
 
@@ -29,6 +32,43 @@ fn detected() -> bool {
 
 #[cfg(not(target_arch = "x86_64"))]
 fn detected() -> bool {
+    false
+}
+
+/// Whether the cached-weights product and the incomplete-Cholesky sweeps ask for their
+/// index and value lines ahead ([`prefetch_ahead`], [`prefetch_behind`]): on the Intel Xeon
+/// and the earlier AMD EPYC VMs measured to pay, on AMD family 1Ah (Zen 5) to cost (its
+/// hardware prefetcher keeps these streams ahead alone); docs/benchmarks.md §8. Decided once
+/// per process; `LMC_SPH_PREFETCH=0` or `1` overrides it.
+pub(crate) fn prefetch_pays() -> bool {
+    static PAYS: OnceLock<bool> = OnceLock::new();
+    *PAYS.get_or_init(|| match std::env::var_os("LMC_SPH_PREFETCH") {
+        Some(v) if v == "0" => false,
+        Some(v) if v == "1" => true,
+        _ => !zen5_or_later(),
+    })
+}
+
+/// True on an AMD CPU of family 1Ah or later.
+#[cfg(target_arch = "x86_64")]
+fn zen5_or_later() -> bool {
+    use std::arch::x86_64::__cpuid;
+    // SAFETY: CPUID exists on every x86-64 CPU; leaves 0 and 1 always do.
+    #[allow(unused_unsafe)]
+    let (vendor, signature) = unsafe { (__cpuid(0), __cpuid(1).eax) };
+    // "AuthenticAMD" in EBX, EDX, ECX.
+    let amd = (vendor.ebx, vendor.edx, vendor.ecx) == (0x6874_7541, 0x6974_6e65, 0x444d_4163);
+    let base = (signature >> 8) & 0xf;
+    let family = if base == 0xf {
+        base + ((signature >> 20) & 0xff)
+    } else {
+        base
+    };
+    amd && family >= 0x1a
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn zen5_or_later() -> bool {
     false
 }
 

@@ -148,9 +148,12 @@ impl CachedWeights {
     /// one contiguous load of x_j per entry, so that the D velocity columns cost about one
     /// column's memory traffic. Each column is summed in entry order, as with one column.
     fn rows<const K: usize>(&self, x: &[f64], y: &mut [f64]) {
+        let prefetch = crate::simd::prefetch_pays();
         for_each_row(self.par, y, K, |i, yi| {
             let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
-            self.prefetch_row(lo, hi);
+            if prefetch {
+                self.prefetch_row(lo, hi);
+            }
             let mut acc = [0.0; K];
             for (&j, &w) in self.indices[lo..hi].iter().zip(&self.values[lo..hi]) {
                 let xj: &[f64; K] = x[j as usize * K..][..K].try_into().expect("K entries");
@@ -163,8 +166,8 @@ impl CachedWeights {
     }
 
     /// Asks for the index and value lines a row [`PREFETCH_AHEAD`](crate::simd::PREFETCH_AHEAD)
-    /// entries further on will read: the hardware prefetcher alone does not keep the product
-    /// near the memory bandwidth.
+    /// entries further on will read: on most CPUs measured the hardware prefetcher alone does
+    /// not keep the product near the memory bandwidth ([`crate::simd::prefetch_pays`]).
     #[inline(always)]
     fn prefetch_row(&self, lo: usize, hi: usize) {
         crate::simd::prefetch_ahead(&self.indices, lo, hi);

@@ -20,7 +20,12 @@ impl IncompleteCholesky {
     /// [`for_each_part`], the rest. Backward: the rest, the parts (their own columns), the
     /// parts' strong separator columns (rows in decreasing order, as the sequential sweep
     /// would subtract them), the strong separator.
-    fn sweeps<const K: usize>(
+    ///
+    /// `S` is the stride known at compile time (`S` = `K`, `c0` = 0: one block of `K`
+    /// columns), or 0 for a stride and column given at run time: a known stride leaves the
+    /// index arithmetic of every entry to the address computation.
+    #[inline(always)]
+    fn sweeps<const K: usize, const S: usize>(
         &self,
         r: &[f64],
         y: &mut [f64],
@@ -28,6 +33,7 @@ impl IncompleteCholesky {
         stride: usize,
         c0: usize,
     ) {
+        let (stride, c0) = layout::<S>(stride, c0);
         let n = self.offsets.len() - 1;
         let split = &self.split[..];
         let parts = split.len() - 1;
@@ -36,9 +42,10 @@ impl IncompleteCholesky {
             offsets: &self.offsets,
             cols: &self.cols,
             vals: &self.vals,
+            prefetch: crate::simd::prefetch_pays() || self.vals.len() >= LONG_ROWS * n,
         };
         let mid = &self.mid[..];
-        forward::<K>(&l, perm, r, y, 0, 0..a, stride, c0);
+        forward::<K, S>(&l, perm, r, y, 0, 0..a, stride, c0);
         let (pre, rest) = y.split_at_mut(a * stride);
         let pre: &[f64] = pre;
         let Ok(()) = for_each_part(
@@ -50,12 +57,12 @@ impl IncompleteCholesky {
             &|_| 0,
             &|p, block, _| -> std::result::Result<(), Infallible> {
                 let rows = split[p]..split[p + 1];
-                forward_part::<K>(&l, mid, a, perm, r, pre, block, rows, stride, c0);
+                forward_part::<K, S>(&l, mid, a, perm, r, pre, block, rows, stride, c0);
                 Ok(())
             },
         );
-        forward::<K>(&l, perm, r, y, 0, b..n, stride, c0);
-        backward::<K>(&l, y, 0, b..n, stride, c0);
+        forward::<K, S>(&l, perm, r, y, 0, b..n, stride, c0);
+        backward::<K, S>(&l, y, 0, b..n, stride, c0);
         let Ok(()) = for_each_part(
             self.par,
             0..parts,
@@ -65,7 +72,7 @@ impl IncompleteCholesky {
             &|_| 0,
             &|p, block, _| -> std::result::Result<(), Infallible> {
                 let rows = split[p]..split[p + 1];
-                backward_part::<K>(&l, mid, a, block, rows, stride, c0);
+                backward_part::<K, S>(&l, mid, a, block, rows, stride, c0);
                 Ok(())
             },
         );
@@ -79,43 +86,64 @@ impl IncompleteCholesky {
                 }
             }
         }
-        backward::<K>(&l, y, 0, 0..a, stride, c0);
+        backward::<K, S>(&l, y, 0, 0..a, stride, c0);
     }
 
     /// y = L^-T L^-1 (P r) for `k` columns (y in the elimination order).
     fn solve(&self, r: &[f64], y: &mut [f64], k: usize, perm: Option<&[usize]>) {
         match k {
-            1 => self.sweeps::<1>(r, y, perm, 1, 0),
-            2 => self.sweeps::<2>(r, y, perm, 2, 0),
-            3 => self.sweeps::<3>(r, y, perm, 3, 0),
-            _ => (0..k).for_each(|c0| self.sweeps::<1>(r, y, perm, k, c0)),
+            1 => self.sweeps::<1, 1>(r, y, perm, 1, 0),
+            2 => self.sweeps::<2, 2>(r, y, perm, 2, 0),
+            3 => self.sweeps::<3, 3>(r, y, perm, 3, 0),
+            _ => (0..k).for_each(|c0| self.sweeps::<1, 0>(r, y, perm, k, c0)),
         }
     }
 }
 
-/// L's rows, borrowed.
+/// Entries a row (the diagonal included) from which the sweeps prefetch on every CPU: on
+/// AMD Zen 5, where [`crate::simd::prefetch_pays`] is false, the prefetch costs 10–20 % on
+/// factors of 26–30 entries a row and halves the time on one of 57 (docs/benchmarks.md §8).
+const LONG_ROWS: usize = 40;
+
+/// The stride and first column of the sweeps: `S` and 0 where `S` > 0 (known at compile
+/// time), else those given.
+#[inline(always)]
+fn layout<const S: usize>(stride: usize, c0: usize) -> (usize, usize) {
+    if S == 0 {
+        (stride, c0)
+    } else {
+        (S, 0)
+    }
+}
+
+/// L's rows, borrowed, and whether the sweeps prefetch them.
 struct Lower<'a> {
     offsets: &'a [usize],
     cols: &'a [u32],
     vals: &'a [f64],
+    prefetch: bool,
 }
 
 impl Lower<'_> {
     /// Asks for the lines of `cols` and `vals` that a forward sweep reads
-    /// [`PREFETCH_AHEAD`](crate::simd::PREFETCH_AHEAD) entries after `lo..hi`: the hardware
-    /// prefetcher alone does not keep the sweeps' streams ahead (measured in
-    /// docs/benchmarks.md §8).
+    /// [`PREFETCH_AHEAD`](crate::simd::PREFETCH_AHEAD) entries after `lo..hi`, where that
+    /// pays (the hardware prefetcher alone does not keep the sweeps' streams ahead on most
+    /// CPUs measured: docs/benchmarks.md §8).
     #[inline(always)]
     fn prefetch_ahead(&self, lo: usize, hi: usize) {
-        crate::simd::prefetch_ahead(self.cols, lo, hi);
-        crate::simd::prefetch_ahead(self.vals, lo, hi);
+        if self.prefetch {
+            crate::simd::prefetch_ahead(self.cols, lo, hi);
+            crate::simd::prefetch_ahead(self.vals, lo, hi);
+        }
     }
 
     /// The same for a backward sweep (the entries before `lo..hi`).
     #[inline(always)]
     fn prefetch_behind(&self, lo: usize, hi: usize) {
-        crate::simd::prefetch_behind(self.cols, lo, hi);
-        crate::simd::prefetch_behind(self.vals, lo, hi);
+        if self.prefetch {
+            crate::simd::prefetch_behind(self.cols, lo, hi);
+            crate::simd::prefetch_behind(self.vals, lo, hi);
+        }
     }
 }
 
@@ -125,7 +153,7 @@ impl Lower<'_> {
 /// part's rows are coupled to its own only); r is read through the permutation `perm`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn forward<const K: usize>(
+fn forward<const K: usize, const S: usize>(
     l: &Lower,
     perm: Option<&[usize]>,
     r: &[f64],
@@ -135,13 +163,14 @@ fn forward<const K: usize>(
     stride: usize,
     c0: usize,
 ) {
+    let (stride, c0) = layout::<S>(stride, c0);
     for i in rows {
         let (lo, hi) = (l.offsets[i], l.offsets[i + 1] - 1);
         l.prefetch_ahead(lo, hi);
         let src = perm.map_or(i, |p| p[i]) * stride + c0;
         let mut s: [f64; K] = r[src..][..K].try_into().expect("K entries");
         let at = (first, stride, c0);
-        gather_sub(&l.cols[lo..hi], &l.vals[lo..hi], y, at, &mut s);
+        gather_sub::<K, S>(&l.cols[lo..hi], &l.vals[lo..hi], y, at, &mut s);
         store_quotient(y, (i - first) * stride + c0, &s, l.vals[hi]);
     }
 }
@@ -149,13 +178,14 @@ fn forward<const K: usize>(
 /// s -= sum_q vals[q] y_{cols[q]} (`K` columns, in the order of the entries), row j of `y`
 /// at `(j - first) * stride + c0` for `at` = (first, stride, c0).
 #[inline(always)]
-fn gather_sub<const K: usize>(
+fn gather_sub<const K: usize, const S: usize>(
     cols: &[u32],
     vals: &[f64],
     y: &[f64],
     (first, stride, c0): (usize, usize, usize),
     s: &mut [f64; K],
 ) {
+    let (stride, c0) = layout::<S>(stride, c0);
     for (&col, &v) in cols.iter().zip(vals) {
         let yj = &y[(col as usize - first) * stride + c0..][..K];
         for c in 0..K {
@@ -167,13 +197,14 @@ fn gather_sub<const K: usize>(
 /// y_{cols[q]} -= vals[q] z (`K` columns, in the order of the entries; layout as in
 /// [`gather_sub`]).
 #[inline(always)]
-fn scatter_sub<const K: usize>(
+fn scatter_sub<const K: usize, const S: usize>(
     cols: &[u32],
     vals: &[f64],
     y: &mut [f64],
     (first, stride, c0): (usize, usize, usize),
     z: &[f64; K],
 ) {
+    let (stride, c0) = layout::<S>(stride, c0);
     for (&col, &v) in cols.iter().zip(vals) {
         let yj = &mut y[(col as usize - first) * stride + c0..][..K];
         for c in 0..K {
@@ -209,7 +240,7 @@ fn divide_in_place<const K: usize>(y: &mut [f64], at: usize, d: f64) -> [f64; K]
 /// docs/solvers.md §5), and the order of the subtractions into each y_j is the same
 /// (decreasing i) either way.
 #[inline(always)]
-fn backward<const K: usize>(
+fn backward<const K: usize, const S: usize>(
     l: &Lower,
     y: &mut [f64],
     first: usize,
@@ -217,11 +248,12 @@ fn backward<const K: usize>(
     stride: usize,
     c0: usize,
 ) {
+    let (stride, c0) = layout::<S>(stride, c0);
     for i in rows.rev() {
         let (lo, hi) = (l.offsets[i], l.offsets[i + 1] - 1);
         l.prefetch_behind(lo, hi);
         let zi: [f64; K] = divide_in_place(y, (i - first) * stride + c0, l.vals[hi]);
-        scatter_sub(
+        scatter_sub::<K, S>(
             &l.cols[lo..hi],
             &l.vals[lo..hi],
             y,
@@ -235,7 +267,7 @@ fn backward<const K: usize>(
 /// columns (first in each row, below `mid`) read from `pre`, the part's own from `y`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn forward_part<const K: usize>(
+fn forward_part<const K: usize, const S: usize>(
     l: &Lower,
     mid: &[usize],
     a: usize,
@@ -247,14 +279,15 @@ fn forward_part<const K: usize>(
     stride: usize,
     c0: usize,
 ) {
+    let (stride, c0) = layout::<S>(stride, c0);
     let first = rows.start;
     for i in rows {
         let (lo, m, hi) = (l.offsets[i], mid[i - a], l.offsets[i + 1] - 1);
         l.prefetch_ahead(lo, hi);
         let src = perm.map_or(i, |p| p[i]) * stride + c0;
         let mut s: [f64; K] = r[src..][..K].try_into().expect("K entries");
-        gather_sub(&l.cols[lo..m], &l.vals[lo..m], pre, (0, stride, c0), &mut s);
-        gather_sub(
+        gather_sub::<K, S>(&l.cols[lo..m], &l.vals[lo..m], pre, (0, stride, c0), &mut s);
+        gather_sub::<K, S>(
             &l.cols[m..hi],
             &l.vals[m..hi],
             y,
@@ -268,7 +301,7 @@ fn forward_part<const K: usize>(
 /// [`backward`] for the rows of one part, scattering into its own rows only (`y` from row
 /// `rows.start`); the strong separator's columns are left to the caller.
 #[inline(always)]
-fn backward_part<const K: usize>(
+fn backward_part<const K: usize, const S: usize>(
     l: &Lower,
     mid: &[usize],
     a: usize,
@@ -277,12 +310,13 @@ fn backward_part<const K: usize>(
     stride: usize,
     c0: usize,
 ) {
+    let (stride, c0) = layout::<S>(stride, c0);
     let first = rows.start;
     for i in rows.rev() {
         let (m, hi) = (mid[i - a], l.offsets[i + 1] - 1);
         l.prefetch_behind(m, hi);
         let yi: [f64; K] = divide_in_place(y, (i - first) * stride + c0, l.vals[hi]);
-        scatter_sub(&l.cols[m..hi], &l.vals[m..hi], y, (first, stride, c0), &yi);
+        scatter_sub::<K, S>(&l.cols[m..hi], &l.vals[m..hi], y, (first, stride, c0), &yi);
     }
 }
 
