@@ -10,8 +10,9 @@
 //! Set the environment variable `LMC_SPH_PORTABLE=1` to force the baseline loops (to measure
 //! what the wide ones buy).
 //!
-//! The software prefetch of the CSR streams ([`prefetch_pays`]) is chosen here too, by CPU,
-//! and `LMC_SPH_PREFETCH=0` or `1` overrides it; it changes no result, only the time.
+//! The software prefetch of the CSR streams ([`prefetch_pays`]) is chosen here too, by CPU
+//! and row length, and `LMC_SPH_PREFETCH=0` or `1` forces it; it changes no result, only the
+//! time.
 
 use std::sync::OnceLock;
 
@@ -36,28 +37,30 @@ fn detected() -> bool {
 }
 
 /// Whether the cached-weights product and the incomplete-Cholesky sweeps ask for their
-/// index and value lines ahead ([`prefetch_ahead`], [`prefetch_behind`]): on the Intel Xeon
-/// and the earlier AMD EPYC VMs measured to pay, on AMD family 1Ah (Zen 5) to cost (its
-/// hardware prefetcher keeps these streams ahead alone); docs/benchmarks.md §8. Decided once
-/// per process; `LMC_SPH_PREFETCH=0` or `1` overrides it.
-pub(crate) fn prefetch_pays() -> bool {
-    static PAYS: OnceLock<bool> = OnceLock::new();
-    *PAYS.get_or_init(|| match std::env::var_os("LMC_SPH_PREFETCH") {
-        Some(v) if v == "0" => false,
-        Some(v) if v == "1" => true,
-        _ => !zen5_or_later(),
-    })
+/// index and value lines ahead ([`prefetch_ahead`], [`prefetch_behind`]), for a stream of
+/// short rows or of `long_rows` (the sweeps of a factor with many entries a row). Measured
+/// to pay on the Intel Xeon and the earlier AMD EPYC VMs; on AMD family 1Ah (Zen 5) to cost
+/// on short rows (its hardware prefetcher keeps those streams ahead alone) and to pay on long
+/// ones (docs/benchmarks.md §8). `LMC_SPH_PREFETCH=0` or `1` forces it off or on everywhere.
+/// The CPU and the variable are read once per process.
+pub(crate) fn prefetch_pays(long_rows: bool) -> bool {
+    static CHOICE: OnceLock<(Option<bool>, bool)> = OnceLock::new();
+    let (forced, short_rows_pay) = *CHOICE.get_or_init(|| {
+        let forced = match std::env::var_os("LMC_SPH_PREFETCH") {
+            Some(v) if v == "0" => Some(false),
+            Some(v) if v == "1" => Some(true),
+            _ => None,
+        };
+        (forced, !zen5_or_later())
+    });
+    forced.unwrap_or(long_rows || short_rows_pay)
 }
 
-/// True on an AMD CPU of family 1Ah or later.
-#[cfg(target_arch = "x86_64")]
-fn zen5_or_later() -> bool {
-    use std::arch::x86_64::__cpuid;
-    // SAFETY: CPUID exists on every x86-64 CPU; leaves 0 and 1 always do.
-    #[allow(unused_unsafe)]
-    let (vendor, signature) = unsafe { (__cpuid(0), __cpuid(1).eax) };
+/// True for the CPUID vendor registers (EBX, EDX, ECX of leaf 0) and signature (EAX of leaf
+/// 1) of an AMD CPU of family 1Ah or later.
+fn amd_family_1ah_or_later((ebx, edx, ecx): (u32, u32, u32), signature: u32) -> bool {
     // "AuthenticAMD" in EBX, EDX, ECX.
-    let amd = (vendor.ebx, vendor.edx, vendor.ecx) == (0x6874_7541, 0x6974_6e65, 0x444d_4163);
+    let amd = (ebx, edx, ecx) == (0x6874_7541, 0x6974_6e65, 0x444d_4163);
     let base = (signature >> 8) & 0xf;
     let family = if base == 0xf {
         base + ((signature >> 20) & 0xff)
@@ -67,8 +70,19 @@ fn zen5_or_later() -> bool {
     amd && family >= 0x1a
 }
 
+/// True on an AMD CPU of family 1Ah or later.
+#[cfg(target_arch = "x86_64")]
+fn zen5_or_later() -> bool {
+    use std::arch::x86_64::__cpuid;
+    // SAFETY: CPUID exists on every x86-64 CPU; leaves 0 and 1 always do.
+    #[allow(unused_unsafe)]
+    let (vendor, signature) = unsafe { (__cpuid(0), __cpuid(1).eax) };
+    amd_family_1ah_or_later((vendor.ebx, vendor.edx, vendor.ecx), signature)
+}
+
 #[cfg(not(target_arch = "x86_64"))]
 fn zen5_or_later() -> bool {
+    let _ = amd_family_1ah_or_later;
     false
 }
 
@@ -180,6 +194,21 @@ pub(crate) use multiversion;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The family decoding of CPUID: base family 0xF plus the extended family (AMD Zen 5
+    /// Turin, 1Ah; Zen 3 Milan, 19h; Zen 2 Rome, 17h), the base family alone otherwise (an
+    /// Intel Xeon, family 6 with an extended model), and only for AMD's vendor string.
+    #[test]
+    fn cpu_family_decoding() {
+        let amd = (0x6874_7541, 0x6974_6e65, 0x444d_4163);
+        let intel = (0x756e_6547, 0x4965_6e69, 0x6c65_746e); // "GenuineIntel"
+        assert!(amd_family_1ah_or_later(amd, 0x00B0_0F00 | 0x0002_0010));
+        assert!(amd_family_1ah_or_later(amd, 0x00C0_0F00));
+        assert!(!amd_family_1ah_or_later(amd, 0x00A0_0F11));
+        assert!(!amd_family_1ah_or_later(amd, 0x0083_0F10));
+        assert!(!amd_family_1ah_or_later(intel, 0x0005_0654));
+        assert!(!amd_family_1ah_or_later(intel, 0x00B0_0F00));
+    }
 
     /// Rows of varying length walked forwards (and backwards) ask for every cache line of
     /// the shifted stream, whatever the array's alignment to the lines: each entry in

@@ -148,7 +148,7 @@ impl CachedWeights {
     /// one contiguous load of x_j per entry, so that the D velocity columns cost about one
     /// column's memory traffic. Each column is summed in entry order, as with one column.
     fn rows<const K: usize>(&self, x: &[f64], y: &mut [f64]) {
-        let prefetch = crate::simd::prefetch_pays();
+        let prefetch = crate::simd::prefetch_pays(false);
         for_each_row(self.par, y, K, |i, yi| {
             let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
             if prefetch {

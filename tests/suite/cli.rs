@@ -642,3 +642,40 @@ fn shear_strategies_and_thread_counts_agree() {
         assert!(r <= 1e-10, "kept pattern: residual {r:e}");
     }
 }
+
+/// The software prefetch (`LMC_SPH_PREFETCH`, chosen by CPU otherwise) is a hint to the
+/// memory system: forced off and forced on, the shear run's summary is the same bits but for
+/// its timings and output path (the product and the IC sweeps run both ways).
+#[test]
+fn shear_bits_do_not_depend_on_the_prefetch() {
+    fn strip(v: &mut Value) {
+        match v {
+            Value::Object(m) => {
+                m.retain(|k, _| !k.contains("second") && k != "out");
+                m.values_mut().for_each(strip);
+            }
+            Value::Array(a) => a.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    let run = |setting: &str| -> Value {
+        let dir = scratch(&format!("prefetch-{setting}"));
+        let d = dir.to_str().unwrap();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_lmc-sph"))
+            .args([
+                "shear", "--n", "900", "--t-end", "0.5", "--quiet", "--out", d,
+            ])
+            .env("LMC_SPH_PREFETCH", setting)
+            .output()
+            .expect("the binary runs");
+        assert!(o.status.success(), "{setting}: {}", stderr(&o));
+        let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+        let mut v: Value = serde_json::from_str(&text).unwrap();
+        strip(&mut v);
+        v
+    };
+    let (off, on) = (run("0"), run("1"));
+    assert_eq!(off["runs"][1]["scheme"], "mass-conserving");
+    assert!(off["runs"][1]["solves"]["count"].as_u64().unwrap() > 0);
+    assert_eq!(off, on);
+}

@@ -42,7 +42,7 @@ impl IncompleteCholesky {
             offsets: &self.offsets,
             cols: &self.cols,
             vals: &self.vals,
-            prefetch: crate::simd::prefetch_pays() || self.vals.len() >= LONG_ROWS * n,
+            prefetch: crate::simd::prefetch_pays(self.vals.len() >= LONG_ROWS * n),
         };
         let mid = &self.mid[..];
         forward::<K, S>(&l, perm, r, y, 0, 0..a, stride, c0);
@@ -100,9 +100,9 @@ impl IncompleteCholesky {
     }
 }
 
-/// Entries a row (the diagonal included) from which the sweeps prefetch on every CPU: on
-/// AMD Zen 5, where [`crate::simd::prefetch_pays`] is false, the prefetch costs 10–20 % on
-/// factors of 26–30 entries a row and halves the time on one of 57 (docs/benchmarks.md §8).
+/// Entries a row (the diagonal included) from which a factor's sweeps count as long rows for
+/// [`crate::simd::prefetch_pays`]: on AMD Zen 5 the prefetch costs 10–20 % on factors of
+/// 26–30 entries a row and halves the time on one of 57 (docs/benchmarks.md §8).
 const LONG_ROWS: usize = 40;
 
 /// The stride and first column of the sweeps: `S` and 0 where `S` > 0 (known at compile
