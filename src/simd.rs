@@ -58,6 +58,7 @@ pub(crate) fn prefetch_pays(long_rows: bool) -> bool {
 
 /// True for the CPUID vendor registers (EBX, EDX, ECX of leaf 0) and signature (EAX of leaf
 /// 1) of an AMD CPU of family 1Ah or later.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 fn amd_family_1ah_or_later((ebx, edx, ecx): (u32, u32, u32), signature: u32) -> bool {
     // "AuthenticAMD" in EBX, EDX, ECX.
     let amd = (ebx, edx, ecx) == (0x6874_7541, 0x6974_6e65, 0x444d_4163);
@@ -82,14 +83,12 @@ fn zen5_or_later() -> bool {
 
 #[cfg(not(target_arch = "x86_64"))]
 fn zen5_or_later() -> bool {
-    let _ = amd_family_1ah_or_later;
     false
 }
 
 /// How far ahead of a row the CSR-like sweeps prefetch their index and value streams, in
 /// entries: about 4 KB of f64 values, far enough that the lines arrive before the sweep
-/// does (the hardware prefetcher alone falls behind on these short rows; the figures are in
-/// docs/benchmarks-notes.md).
+/// does, where [`prefetch_pays`] (the figures are in docs/benchmarks-notes.md).
 pub(crate) const PREFETCH_AHEAD: usize = 512;
 
 /// Asks for the cache line of `v[at]` (a hint: nothing happens where `at` is out of range or
